@@ -28,7 +28,8 @@ def fail(msg):
 
 
 def cpp_type_name(message_name):
-    return "".join(part.capitalize() for part in message_name.split("_"))
+    # TCU_VfsCmd -> TcuVfsCmd, PLANT_Status -> PlantStatus
+    return "".join(p.capitalize() if p.isupper() else p[:1].upper() + p[1:] for p in message_name.split("_"))
 
 
 def attr(message, name, db):

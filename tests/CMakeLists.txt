@@ -1,1 +1,42 @@
-# tests
+# ctest labels: unit (no network, no clock), integration (real binaries and peers on
+# loopback or in a private network namespace), vcan (real SocketCAN; run in the VM).
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+add_executable(protocol_unit_tests
+  protocol/e2e_test.cpp protocol/codec_test.cpp protocol/receiver_test.cpp
+  protocol/frame_log_test.cpp protocol/memory_bus_test.cpp protocol/lcm_memq_test.cpp)
+target_link_libraries(protocol_unit_tests PRIVATE clutch_protocol clutch_lcm_types GTest::gtest_main)
+gtest_discover_tests(protocol_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+
+# The hub and client over loopback TCP: real sockets, so integration.
+add_executable(protocol_socketcand_tests protocol/socketcand_test.cpp)
+target_link_libraries(protocol_socketcand_tests PRIVATE clutch_protocol GTest::gtest_main)
+gtest_discover_tests(protocol_socketcand_tests PROPERTIES LABELS integration DISCOVERY_TIMEOUT 30)
+
+add_executable(protocol_vcan_tests protocol/socketcan_vcan_test.cpp)
+target_link_libraries(protocol_vcan_tests PRIVATE clutch_protocol GTest::gtest_main)
+gtest_discover_tests(protocol_vcan_tests PROPERTIES LABELS vcan DISCOVERY_TIMEOUT 30)
+
+# Python tests against real peers (cantools, autosar-e2e, python-can, lcm-logger).
+set(PYTEST_ENV
+  "CHIL_BUILD_DIR=${CMAKE_BINARY_DIR}"
+  "CHIL_SOURCE_DIR=${CMAKE_SOURCE_DIR}"
+  "PYTHONPATH=${CLUTCH_LCM_PYTHONPATH}"
+  "PATH=${CMAKE_SOURCE_DIR}/.venv/bin:$ENV{PATH}")
+function(add_pytest name file label)
+  add_test(NAME ${name} COMMAND ${CLUTCH_HIL_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/${file}
+           WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+  set_tests_properties(${name} PROPERTIES LABELS ${label} ENVIRONMENT "${PYTEST_ENV}" TIMEOUT 300)
+endfunction()
+add_pytest(py_dbc_cantools protocol/test_dbc_cantools.py integration)
+add_pytest(py_socketcand_python_can protocol/test_socketcand_python_can.py integration)
+add_pytest(py_lcm_logger protocol/test_lcm_logger.py integration)
+add_pytest(py_vcan_can_utils protocol/test_vcan_can_utils.py vcan)
+
+# UBSan's vptr check flags the callback trampoline of LCM 1.3.1's own C++ header
+# (lcm-cpp-impl.hpp, LCMMHSubscription::cb_func) although the decoded values are right;
+# it is not ours to fix, so that one check is off for the one file that subscribes.
+if(CLUTCH_HIL_SANITIZE)
+  set_source_files_properties(protocol/lcm_memq_test.cpp PROPERTIES COMPILE_OPTIONS "-fno-sanitize=vptr")
+endif()
