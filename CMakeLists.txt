@@ -35,4 +35,5 @@ find_package(Threads REQUIRED)
 
 enable_testing()
 add_subdirectory(protocol)
+add_subdirectory(plant_rt)
 add_subdirectory(tests)

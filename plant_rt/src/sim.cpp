@@ -1,0 +1,183 @@
+#include "clutch_hil/plant/sim.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace clutch_hil::plant {
+
+PlantSim::PlantSim(const PlantParams& params, uint64_t seed) : p_(params), rng_(seed) {
+  validate(p_);
+  const State scales = state_scales(p_);
+  std::vector<double> abs_tol(scales.begin(), scales.end());
+  for (double& a : abs_tol) a *= p_.integrator.abs_tol_scale;
+  integ_ = std::make_unique<CvodeIntegrator>(
+      ix::kSize, root::kCount,
+      [this](double, const double* y, double* ydot) {
+        State xs, f;
+        std::copy(y, y + ix::kSize, xs.begin());
+        derivatives(xs, inputs(), p_, modes_, f);
+        std::copy(f.begin(), f.end(), ydot);
+      },
+      [this](double, const double* y, double* g) {
+        State xs;
+        std::copy(y, y + ix::kSize, xs.begin());
+        std::array<double, root::kCount> gs;
+        root_functions(xs, inputs(), p_, modes_, gs);
+        std::copy(gs.begin(), gs.end(), g);
+      },
+      p_.integrator.rel_tol, abs_tol, p_.integrator.max_step_s);
+  delay_ticks_onc_ = static_cast<size_t>(std::lround(p_.onc.vfs_delay_s / p_.tick_s));
+  delay_ticks_ofg_ = static_cast<size_t>(std::lround(p_.ofg.vfs_delay_s / p_.tick_s));
+  delay_onc_.assign(delay_ticks_onc_ + 1, 0.0);
+  delay_ofg_.assign(delay_ticks_ofg_ + 1, 0.0);
+  s_turbine_ = make_speed_sensor(p_.sensors, rng_);
+  s_output_ = make_speed_sensor(p_.sensors, rng_);
+  s_wheel_ = make_speed_sensor(p_.sensors, rng_);
+  s_engine_ = make_speed_sensor(p_.sensors, rng_);
+  // Until a controller speaks, the off-going clutch is held applied at line pressure.
+  cmd_ofg_ = p_.oil.line_pressure_pa;
+  std::fill(delay_ofg_.begin(), delay_ofg_.end(), cmd_ofg_);
+  reset_vehicle();
+}
+
+double PlantSim::pedal() const { return phase_ == SequencePhase::kDone ? 0.0 : p_.sequence.pedal; }
+
+Inputs PlantSim::inputs() const {
+  return Inputs{delay_onc_.front(), delay_ofg_.front(), pedal()};
+}
+
+void PlantSim::set_command(double onc_pa, double ofg_pa) {
+  cmd_onc_ = std::isfinite(onc_pa) ? onc_pa : 0.0;
+  cmd_ofg_ = std::isfinite(ofg_pa) ? ofg_pa : 0.0;
+}
+
+int PlantSim::gear_engaged() const {
+  if (modes_.ofg == FrictionMode::kLocked) return 1;
+  if (modes_.onc == FrictionMode::kLocked) return 2;
+  return 14;
+}
+
+Outputs PlantSim::truth() const { return outputs(x_, inputs(), p_, modes_); }
+
+// Vehicle at the start speed in 1st gear, engine at its converter equilibrium, OFG applied
+// at its current command, ONC released with its feed line drained (as after a long time
+// released).
+void PlantSim::reset_vehicle() {
+  const DrivelineParams& d = p_.driveline;
+  State x{};
+  x[ix::kWheel] = p_.sequence.start_speed_mps / d.wheel_radius_m;
+  x[ix::kOutput] = d.final_drive * x[ix::kWheel];
+  x[ix::kTurbine] = d.ratio_1 * x[ix::kOutput];
+  // Engine speed where engine torque balances pump torque (bisection; monotone here).
+  double lo = x[ix::kTurbine], hi = 700.0;
+  for (int i = 0; i < 80; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    const double net = engine_torque_nm(pedal(), mid, d) - pump_torque_nm(mid, x[ix::kTurbine], d);
+    (net > 0 ? lo : hi) = mid;
+  }
+  x[ix::kEngine] = 0.5 * (lo + hi);
+  // Shaft pre-twisted to carry the road load (the vehicle is cruising before the pedal step).
+  const double v = p_.sequence.start_speed_mps;
+  const double road = d.wheel_radius_m * (d.vehicle_mass_kg * 9.81 * (d.rolling_coeff + d.grade) +
+                                          0.5 * d.air_density_kgpm3 * d.drag_area_m2 * v * v);
+  x[ix::kTwist] = road / d.final_drive / d.shaft_stiffness_nmprad;
+  const ClutchParams& onc = p_.onc;
+  x[ix::kOncSupply] = 0;
+  x[ix::kOncX] = onc.x_max_m;
+  x[ix::kOncVolume] = chamber_capacity_m3(onc, onc.x_max_m) - onc.drainable_m3;
+  const ClutchParams& ofg = p_.ofg;
+  const double p_ofg = std::clamp(cmd_ofg_, 0.0, p_.oil.line_pressure_pa);
+  x[ix::kOfgSupply] = p_ofg;
+  const bool ofg_stroked = p_ofg * ofg.area_m2 > ofg.f0_n + ofg.k_iso_npm * ofg.x_free_m;
+  x[ix::kOfgX] = ofg_stroked ? 0.0 : ofg.x_max_m;
+  x[ix::kOfgVolume] = volume_for_pressure_m3(ofg, x[ix::kOfgX], p_ofg);
+  for (size_t i = ix::kWorkEngine; i <= ix::kWorkRoad; ++i) x[i] = 0;
+  // Work integrals restart at each reset.
+  modes_ = Modes{};
+  modes_.ofg_piston = ofg_stroked ? PistonMode::kPlates : PistonMode::kRest;
+  modes_.ofg = ofg_stroked ? FrictionMode::kLocked : FrictionMode::kSlip;
+  std::fill(delay_onc_.begin(), delay_onc_.end(), cmd_onc_);
+  settle_modes(x, modes_, inputs(), p_);
+  x_ = x;
+  integ_->reinit(t_, x_.data());
+  observer_ = TorqueObserverState{};
+}
+
+void PlantSim::update_sensors(const State& before, double t0) {
+  update_speed_sensor(s_turbine_, t0, t_, before[ix::kTurbine], x_[ix::kTurbine], p_.sensors, rng_);
+  update_speed_sensor(s_output_, t0, t_, before[ix::kOutput], x_[ix::kOutput], p_.sensors, rng_);
+  update_speed_sensor(s_wheel_, t0, t_, before[ix::kWheel], x_[ix::kWheel], p_.sensors, rng_);
+  update_speed_sensor(s_engine_, t0, t_, before[ix::kEngine], x_[ix::kEngine], p_.sensors, rng_);
+  sensors_.turbine_radps = s_turbine_.measured_radps;
+  sensors_.output_radps = s_output_.measured_radps;
+  sensors_.wheel_radps = s_wheel_.measured_radps;
+  sensors_.engine_radps = s_engine_.measured_radps;
+  sensors_.turbine_valid = s_turbine_.valid;
+  sensors_.output_valid = s_output_.valid;
+  sensors_.wheel_valid = s_wheel_.valid;
+  const auto obs = update_torque_observer(observer_, p_.tick_s, sensors_.output_radps, sensors_.wheel_radps,
+                                          p_.driveline, p_.sensors, rng_);
+  sensors_.observer_torque_nm = obs.torque_nm;
+  sensors_.observer_valid = obs.valid;
+  sensors_.observer_quality = obs.quality;
+  sensors_.engine_torque_nm = engine_torque_estimate_nm(truth().engine_torque_nm, p_.sensors, rng_);
+}
+
+void PlantSim::step() {
+  // The VFS delay line moves one tick: the command of `delay` ticks ago acts now.
+  delay_onc_.push_back(cmd_onc_);
+  delay_onc_.pop_front();
+  delay_ofg_.push_back(cmd_ofg_);
+  delay_ofg_.pop_front();
+  const State before = x_;
+  const double t0 = t_;
+  ++tick_;
+  const double t1 = static_cast<double>(tick_) * p_.tick_s;
+  if (phase_ == SequencePhase::kResetting) {
+    // The bench holds the vehicle at its start condition while it resets.
+    t_ = t1;
+    reset_vehicle();
+    if (t_ - phase_start_s_ >= p_.sequence.reset_s - 1e-12) {
+      phase_ = SequencePhase::kDriving;
+      phase_start_s_ = t_;
+      shift_.start_s = t_;
+    }
+  } else {
+    integ_->advance(t1, [&](double t, double* y, const int* roots) {
+      State xs;
+      std::copy(y, y + ix::kSize, xs.begin());
+      const Modes before_modes = modes_;
+      const EventResult ev = apply_events(xs, modes_, inputs(), p_, roots);
+      if (!(modes_ == before_modes)) ++mode_switches_;
+      if (ev.onc_reached_xfree && shift_.t23_s < 0) shift_.t23_s = t;
+      if (ev.onc_reached_plates && shift_.t34_s < 0) shift_.t34_s = t;
+      if (before_modes.ofg == FrictionMode::kLocked && modes_.ofg == FrictionMode::kSlip && shift_.ofg_release_s < 0)
+        shift_.ofg_release_s = t;
+      if (ev.onc_locked_up && shift_.lockup_s < 0) shift_.lockup_s = t;
+      std::copy(xs.begin(), xs.end(), y);
+    });
+    t_ = t1;
+    std::copy(integ_->y(), integ_->y() + ix::kSize, x_.begin());
+    const bool timed_out = phase_ == SequencePhase::kDriving && t_ - phase_start_s_ > p_.sequence.shift_timeout_s;
+    if (phase_ == SequencePhase::kDriving && (modes_.onc == FrictionMode::kLocked || timed_out)) {
+      shift_.timed_out = timed_out;
+      phase_ = SequencePhase::kSettling;
+      phase_start_s_ = t_;
+    } else if (phase_ == SequencePhase::kSettling && t_ - phase_start_s_ >= p_.sequence.settle_s - 1e-12) {
+      finished_.push_back(shift_);
+      const int next = shift_.index + 1;
+      shift_ = ShiftTruth{};
+      shift_.index = next;
+      phase_start_s_ = t_;
+      if (next >= p_.sequence.repetitions) {
+        phase_ = SequencePhase::kDone;
+      } else {
+        phase_ = SequencePhase::kResetting;
+        reset_vehicle();
+      }
+    }
+  }
+  update_sensors(before, t0);
+}
+
+}  // namespace clutch_hil::plant
