@@ -1,8 +1,18 @@
 # plant_rt/: the high-fidelity plant. Physics (model, sensors) are pure functions; the
 # simulator (sim) integrates them with CVODE; the process shell speaks CAN and LCM.
 find_package(SUNDIALS 6.4 REQUIRED COMPONENTS cvode nvecserial sunlinsoldense sunmatrixdense)
+find_package(tomlplusplus REQUIRED)
 
-add_library(clutch_plant src/params.cpp src/model.cpp src/integrator.cpp src/sensors.cpp src/sim.cpp)
+add_library(clutch_plant src/params.cpp src/model.cpp src/integrator.cpp src/sensors.cpp src/sim.cpp
+  src/config.cpp src/profile.cpp)
 target_include_directories(clutch_plant PUBLIC include)
 target_link_libraries(clutch_plant PUBLIC fmt::fmt
-  PRIVATE SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunlinsoldense_shared SUNDIALS::sunmatrixdense_shared)
+  PRIVATE tomlplusplus::tomlplusplus
+          SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunlinsoldense_shared SUNDIALS::sunmatrixdense_shared)
+
+# Mapping between the simulator and the DBC messages.
+add_library(clutch_plant_bus src/bus_frames.cpp)
+target_link_libraries(clutch_plant_bus PUBLIC clutch_plant clutch_protocol)
+
+add_executable(plant_rt src/main.cpp)
+target_link_libraries(plant_rt PRIVATE clutch_plant_bus clutch_lcm_types CLI11::CLI11)
