@@ -72,6 +72,9 @@ CvodeIntegrator::CvodeIntegrator(size_t n, int n_roots, Rhs rhs, RootFn roots, d
                           return 0;
                         }),
           "CVodeRootInit");
+    // A root function that is zero where the integration restarts is expected here (a
+    // clutch breaking away starts from zero slip): CVODE masks it; no warning needed.
+    check(CVodeSetNoInactiveRootWarn(s.mem), "CVodeSetNoInactiveRootWarn");
   }
 }
 

@@ -103,20 +103,20 @@ Drive drive(const State& x, const Inputs& u, const PlantParams& p, const Modes& 
   const double j_v = d.vehicle_mass_kg * d.wheel_radius_m * d.wheel_radius_m;
   r.dw_e = (r.t_e - r.t_p) / d.engine_inertia_kgm2;
   r.dw_w = (d.final_drive * r.t_s - r.t_road) / j_v;
-  const auto slip_torque = [](double cap, double s) { return s > 0 ? cap : (s < 0 ? -cap : 0.0); };
+
   if (m.ofg == FrictionMode::kLocked || m.onc == FrictionMode::kLocked) {
     const bool ofg_locked = m.ofg == FrictionMode::kLocked;
     const double r_i = ofg_locked ? d.ratio_1 : d.ratio_2;
     const double r_j = ofg_locked ? d.ratio_2 : d.ratio_1;
-    const double t_j = ofg_locked ? slip_torque(r.cap_onc, r.s_onc) : slip_torque(r.cap_ofg, r.s_ofg);
+    const double t_j = ofg_locked ? m.onc_dir * r.cap_onc : m.ofg_dir * r.cap_ofg;
     r.dw_o = (r_i * (r.t_t - t_j) + r_j * t_j - r.t_s) / (j_o + j_t * r_i * r_i);
     r.dw_t = r_i * r.dw_o;
     const double t_i = r.t_t - t_j - j_t * r.dw_t;
     r.t_ofg = ofg_locked ? t_i : t_j;
     r.t_onc = ofg_locked ? t_j : t_i;
   } else {
-    r.t_onc = slip_torque(r.cap_onc, r.s_onc);
-    r.t_ofg = slip_torque(r.cap_ofg, r.s_ofg);
+    r.t_onc = m.onc_dir * r.cap_onc;
+    r.t_ofg = m.ofg_dir * r.cap_ofg;
     r.dw_t = (r.t_t - r.t_onc - r.t_ofg) / j_t;
     r.dw_o = (d.ratio_1 * r.t_ofg + d.ratio_2 * r.t_onc - r.t_s) / j_o;
   }
@@ -224,12 +224,10 @@ void root_functions(const State& x, const Inputs& u, const PlantParams& p, const
   g[root::kOncXfree] = m.onc_piston == PistonMode::kMoving ? x[ix::kOncX] - p.onc.x_free_m : 1.0;
   const double static_onc = p.onc.mu_static * p.onc.radius_m * p.onc.faces * e.onc.clamp;
   const double static_ofg = p.ofg.mu_static * p.ofg.radius_m * p.ofg.faces * e.ofg.clamp;
-  // Slipping: slip crossing zero (only meaningful with capacity; without it the clutch
-  // transmits nothing either way). Locked: margin of static capacity over required torque.
-  g[root::kOncFriction] = m.onc == FrictionMode::kLocked ? static_onc - std::abs(e.dr.t_onc)
-                                                         : (e.dr.cap_onc > 0 ? e.dr.s_onc : 1.0);
-  g[root::kOfgFriction] = m.ofg == FrictionMode::kLocked ? static_ofg - std::abs(e.dr.t_ofg)
-                                                         : (e.dr.cap_ofg > 0 ? e.dr.s_ofg : 1.0);
+  // Slipping: slip reaching zero in its direction. Locked: margin of static capacity
+  // over the torque the clutch must carry.
+  g[root::kOncFriction] = m.onc == FrictionMode::kLocked ? static_onc - std::abs(e.dr.t_onc) : m.onc_dir * e.dr.s_onc;
+  g[root::kOfgFriction] = m.ofg == FrictionMode::kLocked ? static_ofg - std::abs(e.dr.t_ofg) : m.ofg_dir * e.dr.s_ofg;
 }
 
 Outputs outputs(const State& x, const Inputs& u, const PlantParams& p, const Modes& m) {
@@ -286,38 +284,40 @@ void piston_event(const ClutchParams& c, PistonMode& pm, double& x, double& v, c
   }
 }
 
-// Which friction modes hold at this state: try to lock what wants to lock, check the
-// required torque against static capacity, release what cannot hold.
-void resolve_friction(State& x, Modes& m, const Inputs& u, const PlantParams& p, bool try_lock_onc, bool try_lock_ofg,
-                      bool& changed, bool& onc_locked_up) {
+// Slip of one clutch reached zero: it locks if its static capacity holds the torque the
+// locked driveline needs from it (and the other clutch is not locked: both locked is a
+// kinematic contradiction while the vehicle moves); otherwise its slip reverses.
+void slip_reached_zero(State& x, Modes& m, const Inputs& u, const PlantParams& p, bool onc, bool& locked_up) {
   const DrivelineParams& d = p.driveline;
-  for (int pass = 0; pass < 3; ++pass) {
+  const bool other_locked = onc ? m.ofg == FrictionMode::kLocked : m.onc == FrictionMode::kLocked;
+  int& dir = onc ? m.onc_dir : m.ofg_dir;
+  if (!other_locked) {
     Modes trial = m;
-    if (try_lock_onc && m.onc == FrictionMode::kSlip && m.ofg == FrictionMode::kSlip) trial.onc = FrictionMode::kLocked;
-    else if (try_lock_ofg && m.ofg == FrictionMode::kSlip && m.onc == FrictionMode::kSlip) trial.ofg = FrictionMode::kLocked;
-    // A slip reversal of the other clutch while one is locked: the locked one must give.
-    else if (try_lock_onc && m.ofg == FrictionMode::kLocked) { trial.ofg = FrictionMode::kSlip; trial.onc = FrictionMode::kLocked; }
-    else if (try_lock_ofg && m.onc == FrictionMode::kLocked) { trial.onc = FrictionMode::kSlip; trial.ofg = FrictionMode::kLocked; }
+    (onc ? trial.onc : trial.ofg) = FrictionMode::kLocked;
     State xs = x;
-    if (trial.onc == FrictionMode::kLocked) xs[ix::kTurbine] = d.ratio_2 * xs[ix::kOutput];
-    if (trial.ofg == FrictionMode::kLocked) xs[ix::kTurbine] = d.ratio_1 * xs[ix::kOutput];
+    xs[ix::kTurbine] = (onc ? d.ratio_2 : d.ratio_1) * xs[ix::kOutput];
     const Eval e = evaluate(xs, u, p, trial);
-    const double st_onc = p.onc.mu_static * p.onc.radius_m * p.onc.faces * e.onc.clamp;
-    const double st_ofg = p.ofg.mu_static * p.ofg.radius_m * p.ofg.faces * e.ofg.clamp;
-    bool ok = true;
-    if (trial.onc == FrictionMode::kLocked && std::abs(e.dr.t_onc) > st_onc) ok = false;
-    if (trial.ofg == FrictionMode::kLocked && std::abs(e.dr.t_ofg) > st_ofg) ok = false;
-    if (ok) {
-      if (!(trial == m)) changed = true;
-      if (trial.onc == FrictionMode::kLocked && m.onc != FrictionMode::kLocked) onc_locked_up = true;
+    const ClutchParams& c = onc ? p.onc : p.ofg;
+    const double holding = c.mu_static * c.radius_m * c.faces * (onc ? e.onc.clamp : e.ofg.clamp);
+    if (std::abs(onc ? e.dr.t_onc : e.dr.t_ofg) <= holding) {
       m = trial;
       x = xs;
+      locked_up = onc;
       return;
     }
-    // Could not hold: stay slipping (the slip simply reverses or continues).
-    if (try_lock_onc) try_lock_onc = false;
-    else try_lock_ofg = false;
-    if (!try_lock_onc && !try_lock_ofg) return;
+  }
+  dir = -dir;
+}
+
+// A locked clutch broke away: it slips in the direction of the torque it was carrying.
+void break_away(const State& x, Modes& m, const Inputs& u, const PlantParams& p, bool onc) {
+  const Eval e = evaluate(x, u, p, m);
+  if (onc) {
+    m.onc = FrictionMode::kSlip;
+    m.onc_dir = e.dr.t_onc >= 0 ? 1 : -1;
+  } else {
+    m.ofg = FrictionMode::kSlip;
+    m.ofg_dir = e.dr.t_ofg >= 0 ? 1 : -1;
   }
 }
 
@@ -330,24 +330,18 @@ EventResult apply_events(State& x, Modes& m, const Inputs& u, const PlantParams&
                &r.onc_reached_plates);
   piston_event(p.ofg, m.ofg_piston, x[ix::kOfgX], x[ix::kOfgV], rf, root::kOfgPiston, root::kOfgPiston2, r.changed,
                nullptr);
-  bool lock_onc = false, lock_ofg = false;
+  const Modes before = m;
   if (rf[root::kOncFriction]) {
-    if (m.onc == FrictionMode::kLocked) {
-      m.onc = FrictionMode::kSlip;  // break-away
-      r.changed = true;
-    } else {
-      lock_onc = true;
-    }
+    if (before.onc == FrictionMode::kLocked) break_away(x, m, u, p, true);
+    else slip_reached_zero(x, m, u, p, true, r.onc_locked_up);
   }
   if (rf[root::kOfgFriction]) {
-    if (m.ofg == FrictionMode::kLocked) {
-      m.ofg = FrictionMode::kSlip;
-      r.changed = true;
-    } else {
-      lock_ofg = true;
+    if (before.ofg == FrictionMode::kLocked) break_away(x, m, u, p, false);
+    else {
+      bool unused = false;
+      slip_reached_zero(x, m, u, p, false, unused);
     }
   }
-  if (lock_onc || lock_ofg) resolve_friction(x, m, u, p, lock_onc, lock_ofg, r.changed, r.onc_locked_up);
   // Re-initialisation happens after every root, even if nothing changed (a grazing root),
   // so that the integrator restarts cleanly past it.
   r.changed = true;
@@ -359,11 +353,15 @@ void settle_modes(State& x, Modes& m, const Inputs& u, const PlantParams& p) {
   if (m.onc == FrictionMode::kLocked && m.ofg == FrictionMode::kLocked) m.onc = FrictionMode::kSlip;
   if (m.onc == FrictionMode::kLocked) x[ix::kTurbine] = d.ratio_2 * x[ix::kOutput];
   if (m.ofg == FrictionMode::kLocked) x[ix::kTurbine] = d.ratio_1 * x[ix::kOutput];
+  const double s_onc = x[ix::kTurbine] - d.ratio_2 * x[ix::kOutput];
+  const double s_ofg = x[ix::kTurbine] - d.ratio_1 * x[ix::kOutput];
+  if (m.onc == FrictionMode::kSlip) m.onc_dir = s_onc >= 0 ? 1 : -1;
+  if (m.ofg == FrictionMode::kSlip) m.ofg_dir = s_ofg >= 0 ? 1 : -1;
   const Eval e = evaluate(x, u, p, m);
   const double st_onc = p.onc.mu_static * p.onc.radius_m * p.onc.faces * e.onc.clamp;
   const double st_ofg = p.ofg.mu_static * p.ofg.radius_m * p.ofg.faces * e.ofg.clamp;
-  if (m.onc == FrictionMode::kLocked && std::abs(e.dr.t_onc) > st_onc) m.onc = FrictionMode::kSlip;
-  if (m.ofg == FrictionMode::kLocked && std::abs(e.dr.t_ofg) > st_ofg) m.ofg = FrictionMode::kSlip;
+  if (m.onc == FrictionMode::kLocked && std::abs(e.dr.t_onc) > st_onc) break_away(x, m, u, p, true);
+  if (m.ofg == FrictionMode::kLocked && std::abs(e.dr.t_ofg) > st_ofg) break_away(x, m, u, p, false);
 }
 
 State state_scales(const PlantParams& p) {

@@ -12,17 +12,17 @@ PlantSim::PlantSim(const PlantParams& params, uint64_t seed) : p_(params), rng_(
   for (double& a : abs_tol) a *= p_.integrator.abs_tol_scale;
   integ_ = std::make_unique<CvodeIntegrator>(
       ix::kSize, root::kCount,
-      [this](double, const double* y, double* ydot) {
+      [this](double t, const double* y, double* ydot) {
         State xs, f;
         std::copy(y, y + ix::kSize, xs.begin());
-        derivatives(xs, inputs(), p_, modes_, f);
+        derivatives(xs, inputs_at(t), p_, modes_, f);
         std::copy(f.begin(), f.end(), ydot);
       },
-      [this](double, const double* y, double* g) {
+      [this](double t, const double* y, double* g) {
         State xs;
         std::copy(y, y + ix::kSize, xs.begin());
         std::array<double, root::kCount> gs;
-        root_functions(xs, inputs(), p_, modes_, gs);
+        root_functions(xs, inputs_at(t), p_, modes_, gs);
         std::copy(gs.begin(), gs.end(), g);
       },
       p_.integrator.rel_tol, abs_tol, p_.integrator.max_step_s);
@@ -43,7 +43,17 @@ PlantSim::PlantSim(const PlantParams& params, uint64_t seed) : p_(params), rng_(
 double PlantSim::pedal() const { return phase_ == SequencePhase::kDone ? 0.0 : p_.sequence.pedal; }
 
 Inputs PlantSim::inputs() const {
-  return Inputs{delay_onc_.front(), delay_ofg_.front(), pedal()};
+  return Inputs{hold_onc_[1], hold_ofg_[1], pedal()};
+}
+
+// Within a tick the delayed command moves linearly from the previous tick's value to this
+// one's (first-order hold, as the solenoid driver's current slews): the right-hand side
+// stays continuous in time, so CVODE need not restart at every command change.
+Inputs PlantSim::inputs_at(double t) const {
+  const double w = std::clamp((t - tick_start_s_) / p_.tick_s, 0.0, 1.0);
+  const double onc = hold_onc_[0] + w * (hold_onc_[1] - hold_onc_[0]);
+  const double ofg = hold_ofg_[0] + w * (hold_ofg_[1] - hold_ofg_[0]);
+  return Inputs{onc, ofg, pedal()};
 }
 
 void PlantSim::set_command(double onc_pa, double ofg_pa) {
@@ -76,11 +86,20 @@ void PlantSim::reset_vehicle() {
     (net > 0 ? lo : hi) = mid;
   }
   x[ix::kEngine] = 0.5 * (lo + hi);
-  // Shaft pre-twisted to carry the road load (the vehicle is cruising before the pedal step).
+  // Shaft pre-twisted to the torque of steady acceleration in 1st gear (output side and
+  // vehicle accelerating together), so a shift does not start with a driveline wind-up:
+  //   T_s = (r1 T_t + a T_road) / (1 + a r_fd),  a = (J_o + J_t r1^2) r_fd / J_v
   const double v = p_.sequence.start_speed_mps;
   const double road = d.wheel_radius_m * (d.vehicle_mass_kg * 9.81 * (d.rolling_coeff + d.grade) +
                                           0.5 * d.air_density_kgpm3 * d.drag_area_m2 * v * v);
-  x[ix::kTwist] = road / d.final_drive / d.shaft_stiffness_nmprad;
+  const double w_t = x[ix::kTurbine], w_e = x[ix::kEngine];
+  const double sr = w_t / std::max(w_e, 1.0);
+  const double tr = sr < d.tc_coupling_sr ? d.tc_stall_torque_ratio - (d.tc_stall_torque_ratio - 1.0) * sr / d.tc_coupling_sr : 1.0;
+  const double t_t = tr * pump_torque_nm(w_e, w_t, d);
+  const double j_v = d.vehicle_mass_kg * d.wheel_radius_m * d.wheel_radius_m;
+  const double a = (d.output_inertia_kgm2 + d.turbine_inertia_kgm2 * d.ratio_1 * d.ratio_1) * d.final_drive / j_v;
+  const double t_s = (d.ratio_1 * t_t + a * road) / (1.0 + a * d.final_drive);
+  x[ix::kTwist] = t_s / d.shaft_stiffness_nmprad;
   const ClutchParams& onc = p_.onc;
   x[ix::kOncSupply] = 0;
   x[ix::kOncX] = onc.x_max_m;
@@ -97,6 +116,8 @@ void PlantSim::reset_vehicle() {
   modes_.ofg_piston = ofg_stroked ? PistonMode::kPlates : PistonMode::kRest;
   modes_.ofg = ofg_stroked ? FrictionMode::kLocked : FrictionMode::kSlip;
   std::fill(delay_onc_.begin(), delay_onc_.end(), cmd_onc_);
+  hold_onc_ = {cmd_onc_, cmd_onc_};
+  hold_ofg_ = {delay_ofg_.front(), delay_ofg_.front()};
   settle_modes(x, modes_, inputs(), p_);
   x_ = x;
   integ_->reinit(t_, x_.data());
@@ -125,10 +146,15 @@ void PlantSim::update_sensors(const State& before, double t0) {
 
 void PlantSim::step() {
   // The VFS delay line moves one tick: the command of `delay` ticks ago acts now.
+  hold_onc_[0] = delay_onc_.front();
+  hold_ofg_[0] = delay_ofg_.front();
   delay_onc_.push_back(cmd_onc_);
   delay_onc_.pop_front();
   delay_ofg_.push_back(cmd_ofg_);
   delay_ofg_.pop_front();
+  hold_onc_[1] = delay_onc_.front();
+  hold_ofg_[1] = delay_ofg_.front();
+  tick_start_s_ = t_;
   const State before = x_;
   const double t0 = t_;
   ++tick_;
@@ -147,7 +173,7 @@ void PlantSim::step() {
       State xs;
       std::copy(y, y + ix::kSize, xs.begin());
       const Modes before_modes = modes_;
-      const EventResult ev = apply_events(xs, modes_, inputs(), p_, roots);
+      const EventResult ev = apply_events(xs, modes_, inputs_at(t), p_, roots);
       if (!(modes_ == before_modes)) ++mode_switches_;
       if (ev.onc_reached_xfree && shift_.t23_s < 0) shift_.t23_s = t;
       if (ev.onc_reached_plates && shift_.t34_s < 0) shift_.t34_s = t;

@@ -30,11 +30,15 @@ namespace clutch_hil::plant {
 enum class PistonMode : int { kRest = 0, kMoving = 1, kPlates = 2 };
 enum class FrictionMode : int { kSlip = 0, kLocked = 1 };
 
+// A slipping clutch keeps its slip direction in its mode, so its torque (dir * capacity)
+// is smooth within the mode; reaching zero slip is an event (lock-up, or a reversal).
 struct Modes {
   PistonMode onc_piston = PistonMode::kRest;
   PistonMode ofg_piston = PistonMode::kPlates;
   FrictionMode onc = FrictionMode::kSlip;
   FrictionMode ofg = FrictionMode::kLocked;
+  int onc_dir = 1;  // +1: turbine side faster than the output side (slip > 0)
+  int ofg_dir = 1;
   bool operator==(const Modes&) const = default;
 };
 
@@ -72,7 +76,7 @@ constexpr int kOncPiston = 0;   // stop reached, or force to leave the stop
 constexpr int kOncPiston2 = 1;  // second stop (moving mode only)
 constexpr int kOncXfree = 2;    // x crosses x_free: t23 as the physics sees it
 constexpr int kOfgPiston = 3, kOfgPiston2 = 4;
-constexpr int kOncFriction = 5; // slip crosses zero, or locked torque exceeds capacity
+constexpr int kOncFriction = 5; // slip reaches zero, or locked torque exceeds capacity
 constexpr int kOfgFriction = 6;
 constexpr int kCount = 7;
 }  // namespace root

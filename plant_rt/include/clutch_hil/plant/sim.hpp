@@ -65,7 +65,8 @@ class PlantSim {
 
  private:
   void reset_vehicle();
-  Inputs inputs() const;
+  Inputs inputs() const;           // at the end of the current tick
+  Inputs inputs_at(double t) const;  // within the current tick
   void update_sensors(const State& before, double t0);
 
   PlantParams p_;
@@ -78,6 +79,8 @@ class PlantSim {
   double cmd_onc_ = 0, cmd_ofg_ = 0;
   std::deque<double> delay_onc_, delay_ofg_;
   size_t delay_ticks_onc_ = 0, delay_ticks_ofg_ = 0;
+  std::array<double, 2> hold_onc_{}, hold_ofg_{};  // delayed command at the start / end of the tick
+  double tick_start_s_ = 0;
   SpeedSensorState s_turbine_, s_output_, s_wheel_, s_engine_;
   TorqueObserverState observer_;
   SensorReadings sensors_{};
