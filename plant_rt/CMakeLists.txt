@@ -16,3 +16,7 @@ target_link_libraries(clutch_plant_bus PUBLIC clutch_plant clutch_protocol)
 
 add_executable(plant_rt src/main.cpp)
 target_link_libraries(plant_rt PRIVATE clutch_plant_bus clutch_lcm_types CLI11::CLI11)
+
+# A stand-in TCU that plays a profile and answers every plant period (tests, benchmarks).
+add_executable(profile_tcu tools/profile_tcu.cpp)
+target_link_libraries(profile_tcu PRIVATE clutch_plant_bus CLI11::CLI11)

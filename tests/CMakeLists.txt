@@ -47,3 +47,4 @@ add_executable(plant_unit_tests plant/quasi_static_test.cpp plant/energy_test.cp
 target_compile_definitions(plant_unit_tests PRIVATE CLUTCH_HIL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(plant_unit_tests PRIVATE clutch_plant GTest::gtest_main)
 gtest_discover_tests(plant_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+add_pytest(py_plant_process plant/test_plant_process.py integration)
