@@ -11,8 +11,9 @@ target_link_libraries(clutch_plant PUBLIC fmt::fmt
           SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunlinsoldense_shared SUNDIALS::sunmatrixdense_shared)
 
 # Mapping between the simulator and the DBC messages.
-add_library(clutch_plant_bus src/bus_frames.cpp)
-target_link_libraries(clutch_plant_bus PUBLIC clutch_plant clutch_protocol)
+# The plant on a bus: DBC mapping, the process loops, the stand-in TCU.
+add_library(clutch_plant_bus src/bus_frames.cpp src/process.cpp src/profile_tcu.cpp)
+target_link_libraries(clutch_plant_bus PUBLIC clutch_plant clutch_protocol PRIVATE clutch_lcm_types)
 
 add_executable(plant_rt src/main.cpp)
 target_link_libraries(plant_rt PRIVATE clutch_plant_bus clutch_lcm_types CLI11::CLI11)

@@ -1,10 +1,7 @@
-// profile_tcu: a stand-in TCU for plant tests and benchmarks. It plays an open-loop
-// pressure profile from the start of each shift (the end of the bench reset seen in
-// PLANT_Status) and answers every TCM_TorqueObs with a TCU_VfsCmd echoing its plant time,
-// which is all a lockstep plant needs. Every received frame goes through the real
-// decode and E2E checks; rejections are counted and printed at the end.
+// profile_tcu: the stand-in TCU of profile_tcu.hpp on a real bus, for plant tests.
 //
 //   profile_tcu --can SPEC --profile CSV [--duration S] [--idle-timeout S]
+// Prints the periods answered and every rejected frame by reason at the end.
 #include <atomic>
 #include <csignal>
 #include <cstdio>
@@ -12,10 +9,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
-#include "clutch_hil/plant/bus_frames.hpp"
-#include "clutch_hil/plant/profile.hpp"
-#include "clutch_hil/protocol/receiver.hpp"
-#include "clutch_hil/protocol/transport.hpp"
+#include "clutch_hil/plant/profile_tcu.hpp"
 
 namespace proto = clutch_hil::protocol;
 namespace plant = clutch_hil::plant;
@@ -37,21 +31,11 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   try {
-    const plant::Profile profile = plant::Profile::load(profile_path);
+    plant::ProfileTcu tcu(plant::Profile::load(profile_path));
     auto bus = proto::open_transport(can_spec);
-    bus->set_filters({{proto::TcmTorqueObs::kId, 0x7FF}, {proto::PlantStatus::kId, 0x7FF}, {proto::TcmSpeeds::kId, 0x7FF},
-                      {proto::EcmEngine::kId, 0x7FF}});
-    proto::Receiver<proto::TcmTorqueObs> obs_rx;
-    proto::Receiver<proto::PlantStatus> status_rx;
-    proto::Receiver<proto::TcmSpeeds> speeds_rx;
-    proto::Receiver<proto::EcmEngine> engine_rx;
-    uint8_t counter = 0;
-    double shift_start_ms = -1;
-    bool resetting = true;
-    uint64_t answered = 0;
+    bus->set_filters(plant::ProfileTcu::filters());
     auto last_rx = std::chrono::steady_clock::now();
-    bool done = false;
-    while (!g_stop && !done) {
+    while (!g_stop && !tcu.done() && !(duration_s > 0 && tcu.plant_time_s() >= duration_s)) {
       proto::TimedFrame tf;
       const auto st = bus->receive(tf, std::chrono::milliseconds(100));
       if (st == proto::IoStatus::kTimeout) {
@@ -60,46 +44,11 @@ int main(int argc, char** argv) {
       }
       if (st != proto::IoStatus::kOk) throw std::runtime_error(fmt::format("receive: {} {}", proto::to_string(st), bus->last_error()));
       last_rx = std::chrono::steady_clock::now();
-      const int64_t now = std::max(tf.timestamp_ns, proto::realtime_now_ns());
-      switch (tf.frame.id) {
-        case proto::PlantStatus::kId:
-          if (status_rx.on_frame(tf.frame, tf.timestamp_ns, now) == proto::DecodeError::kNone) {
-            const auto sample = status_rx.latest(now);
-            const auto& s = sample->value;
-            resetting = s.sequence_reset != 0;
-            if (resetting) shift_start_ms = -1;
-            if (s.sequence_done) done = true;
-          }
-          break;
-        case proto::TcmSpeeds::kId: speeds_rx.on_frame(tf.frame, tf.timestamp_ns, now); break;
-        case proto::EcmEngine::kId: engine_rx.on_frame(tf.frame, tf.timestamp_ns, now); break;
-        case proto::TcmTorqueObs::kId: {
-          if (obs_rx.on_frame(tf.frame, tf.timestamp_ns, now) != proto::DecodeError::kNone) break;
-          const double t_ms = obs_rx.latest(now)->value.plant_sim_time_ms;
-          if (!resetting && shift_start_ms < 0) shift_start_ms = t_ms;
-          const double since_s = shift_start_ms < 0 ? 0.0 : (t_ms - shift_start_ms) * 1e-3;
-          const auto pt = profile.at(since_s);
-          proto::TcuVfsCmd cmd;
-          cmd.onc_pressure_cmd_kpa = shift_start_ms < 0 ? 0.0 : pt.onc_pa / 1e3;
-          cmd.ofg_pressure_cmd_kpa = pt.ofg_pa / 1e3;
-          cmd.plant_time_echo_ms = static_cast<double>(plant::plant_time_echo_raw(t_ms * 1e-3)) * 0.01;
-          proto::CanFrame f;
-          proto::encode(cmd, counter, f);
-          counter = static_cast<uint8_t>((counter + 1) % 15);
-          if (bus->send(f) != proto::IoStatus::kOk) throw std::runtime_error("send failed: " + bus->last_error());
-          ++answered;
-          if (duration_s > 0 && t_ms * 1e-3 >= duration_s) done = true;
-          break;
-        }
-        default: break;
-      }
+      if (auto cmd = tcu.on_frame(tf, std::max(tf.timestamp_ns, proto::realtime_now_ns())))
+        if (bus->send(*cmd) != proto::IoStatus::kOk) throw std::runtime_error("send failed: " + bus->last_error());
     }
-    proto::RxCounters all;
-    all += obs_rx.counters();
-    all += status_rx.counters();
-    all += speeds_rx.counters();
-    all += engine_rx.counters();
-    fmt::print("profile_tcu: answered {} periods; frames accepted {}, rejected {}", answered, all.accepted, all.rejected_total());
+    const proto::RxCounters all = tcu.counters();
+    fmt::print("profile_tcu: answered {} periods; frames accepted {}, rejected {}", tcu.answered(), all.accepted, all.rejected_total());
     for (int i = 1; i < proto::kDecodeErrorCount; ++i)
       if (all.rejected[static_cast<size_t>(i)])
         fmt::print(" {}={}", proto::to_string(static_cast<proto::DecodeError>(i)), all.rejected[static_cast<size_t>(i)]);
