@@ -21,3 +21,8 @@ target_link_libraries(plant_rt PRIVATE clutch_plant_bus clutch_lcm_types CLI11::
 # A stand-in TCU that plays a profile and answers every plant period (tests, benchmarks).
 add_executable(profile_tcu tools/profile_tcu.cpp)
 target_link_libraries(profile_tcu PRIVATE clutch_plant_bus CLI11::CLI11)
+
+# Benchmark (prints figures; not a test).
+add_executable(plant_bench bench/plant_bench.cpp)
+target_compile_definitions(plant_bench PRIVATE CLUTCH_HIL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(plant_bench PRIVATE clutch_plant_bus CLI11::CLI11)
