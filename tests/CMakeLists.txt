@@ -48,3 +48,4 @@ target_compile_definitions(plant_unit_tests PRIVATE CLUTCH_HIL_SOURCE_DIR="${CMA
 target_link_libraries(plant_unit_tests PRIVATE clutch_plant GTest::gtest_main)
 gtest_discover_tests(plant_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
 add_pytest(py_plant_process plant/test_plant_process.py integration)
+add_pytest(py_plant_vcan plant/test_plant_vcan.py vcan)
