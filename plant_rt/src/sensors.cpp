@@ -76,7 +76,7 @@ TorqueObserverOutput update_torque_observer(TorqueObserverState& s, double dt, d
   s.wheel_accel_radps2 += dt / tau_w * ((s.wheel_filtered_radps - w_prev) / dt - s.wheel_accel_radps2);
   const double twist_vehicle = (j_v * s.wheel_accel_radps2 + road) / d.final_drive / d.shaft_stiffness_nmprad;
   // Fast path: integrate the measured twist rate; pull toward the vehicle-implied twist.
-  const double pull = 1.0 / 0.25;  // 1/s
+  const double pull = 1.0;  // 1/s
   s.twist_rad += dt * ((w_o - d.final_drive * w_w) + pull * (twist_vehicle - s.twist_rad));
   const double raw = d.shaft_stiffness_nmprad * s.twist_rad;
   s.torque_filtered_nm += dt / p.observer_tau_s * (raw - s.torque_filtered_nm);

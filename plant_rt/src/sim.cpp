@@ -121,7 +121,18 @@ void PlantSim::reset_vehicle() {
   settle_modes(x, modes_, inputs(), p_);
   x_ = x;
   integ_->reinit(t_, x_.data());
+  // The bench teleports the vehicle to its start condition as if it had been driving
+  // there in steady acceleration; an observer would have converged on such a drive, so
+  // it starts from the true twist (its validity flag still waits for the settle time).
   observer_ = TorqueObserverState{};
+  observer_.initialised = true;
+  observer_.twist_rad = x_[ix::kTwist];
+  observer_.wheel_filtered_radps = x_[ix::kWheel];
+  observer_.torque_filtered_nm = d.shaft_stiffness_nmprad * x_[ix::kTwist];
+  {
+    const double j_v = d.vehicle_mass_kg * d.wheel_radius_m * d.wheel_radius_m;
+    observer_.wheel_accel_radps2 = (d.final_drive * observer_.torque_filtered_nm - road) / j_v;
+  }
 }
 
 void PlantSim::update_sensors(const State& before, double t0) {

@@ -89,7 +89,7 @@ struct SensorParams {
   int speed_teeth = 60;                // teeth of the speed-sensor wheels
   double edge_jitter_s = 2.0e-6;       // edge-timing noise (1 sigma)
   double tooth_error = 0.002;          // tooth-spacing error (1 sigma, fraction)
-  double observer_tau_s = 0.015;       // torque-observer bandwidth
+  double observer_tau_s = 0.008;       // torque-observer output filter
   double observer_noise_nm = 4.0;      // white noise on the observer output (1 sigma)
   double observer_settle_s = 0.2;      // valid only after this long since reset
   double engine_torque_bias = 0.03;    // engine-ECU torque estimate error (fraction)
