@@ -29,11 +29,20 @@ int64_t mono_ns() {
   return int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
 }
 
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())));
-  std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
-  return v[k];
+struct Spread {
+  double p50 = 0, p99 = 0, p999 = 0, max = 0;
+};
+
+Spread spread(std::vector<double> v) {
+  Spread s;
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  auto at = [&](double q) { return v[std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())))]; };
+  s.p50 = at(0.5);
+  s.p99 = at(0.99);
+  s.p999 = at(0.999);
+  s.max = v.back();
+  return s;
 }
 
 class Shell {
@@ -96,21 +105,21 @@ class Shell {
     const int64_t now = mono_ns();
     if (!force && now - window_start_ns_ < 1'000'000'000) return;
     const size_t from = window_from_;
-    std::vector<double> w(wake_.begin() + static_cast<long>(from), wake_.end());
-    std::vector<double> c(compute_.begin() + static_cast<long>(from), compute_.end());
+    const Spread w = spread({wake_.begin() + static_cast<long>(from), wake_.end()});
+    const Spread c = spread({compute_.begin() + static_cast<long>(from), compute_.end()});
     if (lcm_) {
       clutch_hil::plant_timing_t m{};
       m.utime = proto::realtime_now_ns() / 1000;
       m.mode = to_string(mode_);
-      m.ticks = static_cast<int64_t>(w.size());
+      m.ticks = static_cast<int64_t>(wake_.size() - from);
       m.late_ticks = late_ - late_at_window_;
       m.tick_s = sim_.params().tick_s;
-      m.wakeup_jitter_p50_s = percentile(w, 0.5);
-      m.wakeup_jitter_p99_s = percentile(w, 0.99);
-      m.wakeup_jitter_max_s = w.empty() ? 0 : *std::max_element(w.begin(), w.end());
-      m.compute_p50_s = percentile(c, 0.5);
-      m.compute_p99_s = percentile(c, 0.99);
-      m.compute_max_s = c.empty() ? 0 : *std::max_element(c.begin(), c.end());
+      m.wakeup_jitter_p50_s = w.p50;
+      m.wakeup_jitter_p99_s = w.p99;
+      m.wakeup_jitter_max_s = w.max;
+      m.compute_p50_s = c.p50;
+      m.compute_p99_s = c.p99;
+      m.compute_max_s = c.max;
       const double wall = static_cast<double>(now - window_start_ns_) * 1e-9;
       m.speed_vs_realtime = wall > 0 ? (sim_.time_s() - window_start_sim_) / wall : 0;
       const auto st = sim_.integrator_stats();
@@ -136,13 +145,14 @@ class Shell {
     r.mode_switches = sim_.mode_switches();
     r.ticks = static_cast<int64_t>(wake_.size());
     r.late_ticks = late_;
-    r.wake_p50_s = percentile(wake_, 0.5);
-    r.wake_p99_s = percentile(wake_, 0.99);
-    r.wake_p999_s = percentile(wake_, 0.999);
-    r.wake_max_s = wake_.empty() ? 0 : *std::max_element(wake_.begin(), wake_.end());
-    r.compute_p50_s = percentile(compute_, 0.5);
-    r.compute_p99_s = percentile(compute_, 0.99);
-    r.compute_max_s = compute_.empty() ? 0 : *std::max_element(compute_.begin(), compute_.end());
+    const Spread w = spread(wake_), c = spread(compute_);
+    r.wake_p50_s = w.p50;
+    r.wake_p99_s = w.p99;
+    r.wake_p999_s = w.p999;
+    r.wake_max_s = w.max;
+    r.compute_p50_s = c.p50;
+    r.compute_p99_s = c.p99;
+    r.compute_max_s = c.max;
     r.frames_sent = frames_sent_;
     r.commands = cmd_rx_.counters();
     return r;
