@@ -25,7 +25,8 @@ set(PYTEST_ENV
   "PYTHONPATH=${CLUTCH_LCM_PYTHONPATH}"
   "PATH=${CMAKE_SOURCE_DIR}/.venv/bin:$ENV{PATH}")
 function(add_pytest name file label)
-  add_test(NAME ${name} COMMAND ${CLUTCH_HIL_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/${file}
+  # -s: tests print the figures they measured; ctest keeps them in its log.
+  add_test(NAME ${name} COMMAND ${CLUTCH_HIL_PYTHON} -m pytest -q -s -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/${file}
            WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
   set_tests_properties(${name} PROPERTIES LABELS ${label} ENVIRONMENT "${PYTEST_ENV}" TIMEOUT 300)
 endfunction()
@@ -49,3 +50,8 @@ target_link_libraries(plant_unit_tests PRIVATE clutch_plant GTest::gtest_main)
 gtest_discover_tests(plant_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
 add_pytest(py_plant_process plant/test_plant_process.py integration)
 add_pytest(py_plant_vcan plant/test_plant_vcan.py vcan)
+add_pytest(py_bvls_scipy controller/test_bvls_scipy.py integration)
+
+add_executable(controller_unit_tests controller/bvls_test.cpp controller/jacobian_test.cpp)
+target_link_libraries(controller_unit_tests PRIVATE clutch_controller GTest::gtest_main)
+gtest_discover_tests(controller_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
