@@ -3,7 +3,7 @@
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(ZLIB REQUIRED)
 
-add_library(clutch_controller src/bvls.cpp src/jacobian.cpp src/store.cpp)
+add_library(clutch_controller src/bvls.cpp src/jacobian.cpp src/store.cpp src/estimator.cpp)
 target_include_directories(clutch_controller PUBLIC include)
 target_link_libraries(clutch_controller PUBLIC Eigen3::Eigen fmt::fmt PRIVATE ZLIB::ZLIB nlohmann_json::nlohmann_json)
 

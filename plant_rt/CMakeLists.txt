@@ -4,7 +4,7 @@ find_package(SUNDIALS 6.4 REQUIRED COMPONENTS cvode nvecserial sunlinsoldense su
 find_package(tomlplusplus REQUIRED)
 
 add_library(clutch_plant src/params.cpp src/model.cpp src/integrator.cpp src/sensors.cpp src/sim.cpp
-  src/config.cpp src/profile.cpp)
+  src/config.cpp src/profile.cpp src/thesis_profiles.cpp)
 target_include_directories(clutch_plant PUBLIC include)
 target_link_libraries(clutch_plant PUBLIC fmt::fmt
   PRIVATE tomlplusplus::tomlplusplus
@@ -26,3 +26,6 @@ target_link_libraries(profile_tcu PRIVATE clutch_plant_bus CLI11::CLI11)
 add_executable(plant_bench bench/plant_bench.cpp)
 target_compile_definitions(plant_bench PRIVATE CLUTCH_HIL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(plant_bench PRIVATE clutch_plant_bus CLI11::CLI11)
+
+add_executable(plant_profiles tools/plant_profiles.cpp)
+target_link_libraries(plant_profiles PRIVATE clutch_plant CLI11::CLI11)

@@ -1,0 +1,79 @@
+// The controller's low-order model of the on-coming clutch (thesis section 2.4), run every
+// control tick on the pressure command alone: it estimates piston position x, clutch
+// pressure P, the region, and the model's transition times t23 and t34.
+//
+//   Region 1 (2.12): P = (F0 - K x_max) / A for a time T1(oil temperature) after the fill
+//                    command starts (the feed line fills; the piston has not moved).
+//   Region 2 (2.13): P = (F0 - K x) / A
+//   Region 3 (2.14): P = (F0 + K_is x_free - (K + K_is) x) / A,  x <= x_free
+//   Regions 2-3:     dP = u - P (2.8),  Q = K1 dP + K2 sqrt(dP) (2.9), with separate
+//                    fill and drain coefficients (ball-check valve), dx/dt = -Q / A (2.10)
+//   Region 4 (2.11): P/u = exp(-T_d s) / (1 + T_p s) once the piston is at the plates
+//   4 -> 3:          when the Region-4 pressure falls below the Region-3 bound (2.7),
+//                    with a first-order low-pass on the output pressure so it does not
+//                    jump down to (2.7) (section 2.5.2).
+// u is the command after the VFS transport delay T_d. A pure function of explicit state.
+#pragma once
+#include <array>
+#include <cstddef>
+#include <cstdint>
+
+namespace clutch_hil::controller {
+
+struct ClutchModelParams {
+  // Geometry (nominal, from the clutch drawing)
+  double area_m2 = 0.008;
+  double x_max_m = 2.0e-3;
+  double x_free_m = 0.6e-3;
+  double k_return_npm = 60.0e3;
+  double k_iso_npm = 1.0e6;
+  double f0_n = 920.0;            // adapted (theta0)
+  // Flow (adapted: the fill pair is theta0's K1, K2)
+  double k1_fill = 1.0e-10;       // m^3/(s Pa)
+  double k2_fill = 1.0e-7;        // m^3/(s Pa^0.5)
+  double k1_drain = 4.0e-11;
+  double k2_drain = 3.0e-8;
+  double sqrt_transition_pa = 500;  // sqrt(dP) regularised below this (numerical only)
+  // Region 1
+  double region1_s = 0.040;       // line-fill time at the reference temperature
+  double region1_ref_temp_c = 80;
+  double region1_visc_exponent = 0.37;  // T1 ~ viscosity^exponent
+  double viscosity_b_k = 3200;    // Andrade constant of the oil
+  double fill_start_pa = 50e3;    // a command above this starts a fill (Region 1)
+  // Region 4 and the VFS
+  double delay_s = 0.005;         // T_d
+  double region4_tau_s = 0.010;   // T_p
+  double return_lpf_tau_s = 0.030;  // 4 -> 3 low-pass
+};
+
+inline constexpr size_t kDelaySlots = 64;
+
+struct EstimatorState {
+  int region = 0;                 // 0 released (piston at rest, no fill), 1..4
+  double x_m = 0;                 // piston position (x_max at rest)
+  double p_pa = 0;                // estimated clutch pressure (output)
+  double p4_pa = 0;               // Region-4 lag state
+  double region1_elapsed_s = 0;
+  bool lpf_active = false;        // smoothing a 4 -> 3 return
+  double t_s = 0;                 // time of this state
+  double t23_s = -1;              // model t23 in this fill (x crosses x_free)
+  double t34_s = -1;              // model t34 (x reaches the plates)
+  double fill_start_s = -1;
+  bool reversed = false;          // x moved back toward rest this tick (under-stroke sign)
+  double dxdt_mps = 0;
+  std::array<double, kDelaySlots> delay{};  // command history for T_d
+  uint32_t delay_head = 0;
+};
+
+// Quasi-static pressure of Regions 2-3 at piston position x, (2.13)/(2.14).
+double model_pressure_pa(const ClutchModelParams& p, double x_m);
+// The estimated stroke pressure, (2.6): what the piston needs to leave its rest.
+double model_stroke_pressure_pa(const ClutchModelParams& p);
+double region1_duration_s(const ClutchModelParams& p, double oil_temp_c);
+
+EstimatorState initial_estimator_state(const ClutchModelParams& p, double t_s);
+// One control tick of length dt with pressure command u (Pa, before the VFS delay).
+EstimatorState estimator_step(const EstimatorState& s, double u_cmd_pa, double oil_temp_c, double dt,
+                              const ClutchModelParams& p);
+
+}  // namespace clutch_hil::controller

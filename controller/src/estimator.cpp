@@ -1,0 +1,134 @@
+#include "clutch_hil/controller/estimator.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace clutch_hil::controller {
+namespace {
+
+double sqrt_reg(double dp, double pt) { return dp / std::sqrt(dp + pt); }
+
+double flow_m3ps(const ClutchModelParams& p, double dp) {
+  if (dp >= 0) return p.k1_fill * dp + p.k2_fill * sqrt_reg(dp, p.sqrt_transition_pa);
+  return -(p.k1_drain * -dp + p.k2_drain * sqrt_reg(-dp, p.sqrt_transition_pa));
+}
+
+double delayed_command(const EstimatorState& s, double dt, const ClutchModelParams& p) {
+  const size_t lag = std::min(kDelaySlots - 1, static_cast<size_t>(std::lround(p.delay_s / dt)));
+  return s.delay[(s.delay_head + kDelaySlots - lag) % kDelaySlots];
+}
+
+}  // namespace
+
+double model_pressure_pa(const ClutchModelParams& p, double x) {
+  if (x > p.x_free_m) return (p.f0_n - p.k_return_npm * x) / p.area_m2;                           // (2.13)
+  return (p.f0_n + p.k_iso_npm * p.x_free_m - (p.k_return_npm + p.k_iso_npm) * x) / p.area_m2;  // (2.14)
+}
+
+double model_stroke_pressure_pa(const ClutchModelParams& p) { return (p.f0_n - p.k_return_npm * p.x_max_m) / p.area_m2; }
+
+double region1_duration_s(const ClutchModelParams& p, double oil_temp_c) {
+  const double t = oil_temp_c + 273.15, t_ref = p.region1_ref_temp_c + 273.15;
+  const double visc_ratio = std::exp(p.viscosity_b_k * (1.0 / t - 1.0 / t_ref));
+  return p.region1_s * std::pow(visc_ratio, p.region1_visc_exponent);
+}
+
+EstimatorState initial_estimator_state(const ClutchModelParams& p, double t_s) {
+  EstimatorState s;
+  s.x_m = p.x_max_m;
+  s.t_s = t_s;
+  return s;
+}
+
+EstimatorState estimator_step(const EstimatorState& s0, double u_cmd, double oil_temp_c, double dt,
+                              const ClutchModelParams& p) {
+  EstimatorState s = s0;
+  s.t_s = s0.t_s + dt;
+  s.delay_head = (s0.delay_head + 1) % kDelaySlots;
+  s.delay[s.delay_head] = u_cmd;
+  const double u = delayed_command(s, dt, p);
+  s.reversed = false;
+  s.dxdt_mps = 0;
+
+  switch (s.region) {
+    case 0:  // released: a fill command starts Region 1
+      s.x_m = p.x_max_m;
+      s.p_pa = 0;
+      if (u > p.fill_start_pa) {
+        s.region = 1;
+        s.region1_elapsed_s = 0;
+        s.fill_start_s = s.t_s;
+        s.t23_s = s.t34_s = -1;
+        s.p_pa = model_stroke_pressure_pa(p);  // (2.12)
+      }
+      break;
+    case 1:
+      s.p_pa = model_stroke_pressure_pa(p);
+      s.region1_elapsed_s += dt;
+      if (u <= p.fill_start_pa * 0.5) {
+        s.region = 0;  // the fill was abandoned
+        s.p_pa = 0;
+      } else if (s.region1_elapsed_s >= region1_duration_s(p, oil_temp_c)) {
+        s.region = 2;
+      }
+      break;
+    case 2:
+    case 3: {
+      // Sub-steps: the sqrt term makes dx/dt steep where u is close to P.
+      constexpr int kSub = 4;
+      const double h = dt / kSub;
+      const double x_before = s.x_m;
+      for (int i = 0; i < kSub; ++i) {
+        const double dp = u - model_pressure_pa(p, s.x_m);
+        s.x_m -= h * flow_m3ps(p, dp) / p.area_m2;  // (2.10)
+        if (s.x_m <= 0) break;
+        if (s.x_m >= p.x_max_m) break;
+      }
+      s.dxdt_mps = (s.x_m - x_before) / dt;
+      s.reversed = s.x_m > x_before;
+      if (s.x_m <= 0) {
+        s.x_m = 0;
+        s.region = 4;
+        s.p4_pa = model_pressure_pa(p, 0);  // continuous at the plates: (2.7)
+        if (s.t34_s < 0) s.t34_s = s.t_s;
+        if (s.t23_s < 0) s.t23_s = s.t_s;
+        s.lpf_active = false;
+        s.p_pa = s.p4_pa;
+        break;
+      }
+      if (s.x_m >= p.x_max_m) {  // back at rest: released
+        s.x_m = p.x_max_m;
+        s.region = 0;
+        s.p_pa = 0;
+        s.lpf_active = false;
+        break;
+      }
+      s.region = s.x_m <= p.x_free_m ? 3 : 2;
+      if (s.region == 3 && s.t23_s < 0) s.t23_s = s.t_s;
+      const double target = model_pressure_pa(p, s.x_m);
+      if (s.lpf_active) {
+        s.p_pa += dt / p.return_lpf_tau_s * (target - s.p_pa);
+        if (std::abs(s.p_pa - target) < 100.0) s.lpf_active = false;
+      } else {
+        s.p_pa = target;
+      }
+      break;
+    }
+    case 4: {
+      s.p4_pa += dt / p.region4_tau_s * (u - s.p4_pa);  // (2.11)
+      s.p_pa = s.p4_pa;
+      if (s.p4_pa < model_pressure_pa(p, 0)) {
+        // Back to Region 3: the piston leaves the plates; the output pressure is smoothed.
+        s.region = 3;
+        s.x_m = 0;
+        s.lpf_active = true;
+      }
+      break;
+    }
+    default:
+      s = initial_estimator_state(p, s.t_s);
+  }
+  return s;
+}
+
+}  // namespace clutch_hil::controller
