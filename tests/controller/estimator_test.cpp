@@ -1,0 +1,94 @@
+// The low-order clutch model (2.11)-(2.14) on its own: the regions in order, the
+// quasi-static pressure law, under-stroke reversal, Region-4 lag and delay, the low-pass
+// on the 4 -> 3 return, and oil temperature in Region 1.
+#include "clutch_hil/controller/estimator.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace clutch_hil::controller;
+
+namespace {
+constexpr double kDt = 0.002;
+struct Trace {
+  std::vector<EstimatorState> s;
+};
+template <typename F>
+Trace run(const ClutchModelParams& p, double seconds, F command, double temp_c = 80) {
+  Trace tr;
+  EstimatorState s = initial_estimator_state(p, 0);
+  for (int k = 0; k < static_cast<int>(seconds / kDt); ++k) {
+    s = estimator_step(s, command(s.t_s), temp_c, kDt, p);
+    tr.s.push_back(s);
+  }
+  return tr;
+}
+}  // namespace
+
+TEST(Estimator, BoostThenStrokeGoesThroughTheRegionsInOrder) {
+  ClutchModelParams p;
+  const Trace tr = run(p, 1.0, [](double t) { return t < 0.1 ? 600e3 : 140e3 + 100e3 * t + (t > 0.3 ? 2e6 * (t - 0.3) : 0); });
+  int last = 0;
+  for (const auto& s : tr.s) {
+    EXPECT_GE(s.region, last) << "at t = " << s.t_s;  // no region is skipped backwards here
+    last = s.region;
+  }
+  EXPECT_EQ(last, 4);
+  const auto& f = tr.s.back();
+  ASSERT_GT(f.t23_s, 0);
+  ASSERT_GT(f.t34_s, f.t23_s);
+  EXPECT_NEAR(tr.s[10].p_pa, model_stroke_pressure_pa(p), 1e-9);  // Region 1: constant (2.12)
+}
+
+TEST(Estimator, PressureFollowsTheQuasiStaticLawAndItsBounds) {
+  ClutchModelParams p;
+  EXPECT_NEAR(model_pressure_pa(p, p.x_max_m), (p.f0_n - p.k_return_npm * p.x_max_m) / p.area_m2, 1e-9);  // (2.6)
+  EXPECT_NEAR(model_pressure_pa(p, 0), (p.f0_n + p.k_iso_npm * p.x_free_m) / p.area_m2, 1e-9);            // (2.7)
+  // Continuous at x_free, steeper below it.
+  EXPECT_NEAR(model_pressure_pa(p, p.x_free_m + 1e-12), model_pressure_pa(p, p.x_free_m), 1.0);
+  const Trace tr = run(p, 2.0, [](double t) { return 80e3 + 100e3 * t; });
+  for (const auto& s : tr.s)
+    if (s.region == 2 || s.region == 3) { EXPECT_NEAR(s.p_pa, model_pressure_pa(p, s.x_m), 1e-6); }
+}
+
+TEST(Estimator, UnderStrokeReversesThePiston) {
+  ClutchModelParams p;
+  // Boost, then a stroke pressure below (2.6): the piston goes back (the signal the
+  // stroke-pressure learning of section 3.4.2 looks for).
+  const Trace tr = run(p, 0.6, [&](double t) { return t < 0.1 ? 600e3 : 0.8 * model_stroke_pressure_pa(p); });
+  bool reversed = false;
+  for (const auto& s : tr.s)
+    if (s.t_s > 0.12 && s.reversed) reversed = true;
+  EXPECT_TRUE(reversed);
+}
+
+TEST(Estimator, Region4IsALagWithDelay) {
+  ClutchModelParams p;
+  const Trace tr = run(p, 1.5, [](double t) { return t < 0.6 ? 600e3 : 1000e3; });
+  ASSERT_EQ(tr.s[299].region, 4);  // at plates by 0.6 s
+  const double p0 = tr.s[299].p_pa;
+  // After the delay plus one time constant: 63 % of the step.
+  const int k = 299 + static_cast<int>(std::lround((p.delay_s + p.region4_tau_s) / kDt));
+  EXPECT_NEAR((tr.s[static_cast<size_t>(k)].p_pa - p0) / (1000e3 - p0), 0.63, 0.08);
+  EXPECT_NEAR(tr.s[static_cast<size_t>(299 + 2)].p_pa, p0, 1.0);  // nothing before the delay
+}
+
+TEST(Estimator, ReturnFromRegion4IsSmoothed) {
+  ClutchModelParams p;
+  const Trace tr = run(p, 1.2, [](double t) { return t < 0.6 ? 600e3 : 100e3; });
+  double biggest_drop = 0;
+  bool returned = false;
+  for (size_t i = 300; i < tr.s.size(); ++i) {
+    if (tr.s[i].region >= 3) biggest_drop = std::max(biggest_drop, tr.s[i - 1].p_pa - tr.s[i].p_pa);
+    if (tr.s[i - 1].region == 4 && tr.s[i].region == 3) returned = true;
+  }
+  EXPECT_TRUE(returned);
+  EXPECT_LT(biggest_drop, 60e3);  // no step from ~600 kPa down to (2.7) in one tick
+}
+
+TEST(Estimator, ColdOilLengthensRegion1) {
+  ClutchModelParams p;
+  EXPECT_NEAR(region1_duration_s(p, 80), p.region1_s, 1e-12);
+  EXPECT_GT(region1_duration_s(p, 20), 1.8 * p.region1_s);
+}
