@@ -77,14 +77,15 @@ TEST(Estimator, Region4IsALagWithDelay) {
 TEST(Estimator, ReturnFromRegion4IsSmoothed) {
   ClutchModelParams p;
   const Trace tr = run(p, 1.2, [](double t) { return t < 0.6 ? 600e3 : 100e3; });
-  double biggest_drop = 0;
-  bool returned = false;
+  double biggest_drop_in_3 = 0, jump_at_return = -1;
   for (size_t i = 300; i < tr.s.size(); ++i) {
-    if (tr.s[i].region >= 3) biggest_drop = std::max(biggest_drop, tr.s[i - 1].p_pa - tr.s[i].p_pa);
-    if (tr.s[i - 1].region == 4 && tr.s[i].region == 3) returned = true;
+    if (tr.s[i - 1].region == 4 && tr.s[i].region == 3) jump_at_return = tr.s[i - 1].p_pa - tr.s[i].p_pa;
+    if (tr.s[i - 1].region == 3 && tr.s[i].region == 3)
+      biggest_drop_in_3 = std::max(biggest_drop_in_3, tr.s[i - 1].p_pa - tr.s[i].p_pa);
   }
-  EXPECT_TRUE(returned);
-  EXPECT_LT(biggest_drop, 60e3);  // no step from ~600 kPa down to (2.7) in one tick
+  ASSERT_GE(jump_at_return, 0.0);  // it did return to Region 3
+  EXPECT_LT(jump_at_return, 25e3);
+  EXPECT_LT(biggest_drop_in_3, 5e3);  // per 2 ms tick
 }
 
 TEST(Estimator, ColdOilLengthensRegion1) {
