@@ -56,3 +56,9 @@ add_executable(controller_unit_tests controller/bvls_test.cpp controller/jacobia
   controller/estimator_test.cpp)
 target_link_libraries(controller_unit_tests PRIVATE clutch_controller GTest::gtest_main)
 gtest_discover_tests(controller_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+
+# Controller model against the real plant (both libraries, real CVODE): Table 2.1.
+find_package(NLopt REQUIRED)
+add_executable(controller_plant_tests controller/model_validation_test.cpp)
+target_link_libraries(controller_plant_tests PRIVATE clutch_controller clutch_plant NLopt::nlopt GTest::gtest_main)
+gtest_discover_tests(controller_plant_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
