@@ -3,10 +3,19 @@
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(ZLIB REQUIRED)
 
-add_library(clutch_controller src/bvls.cpp src/jacobian.cpp src/store.cpp src/estimator.cpp)
+add_library(clutch_controller src/bvls.cpp src/jacobian.cpp src/store.cpp src/estimator.cpp src/feedback.cpp
+  src/shaper.cpp src/closed_loop.cpp src/shift_controller.cpp)
+# The controller on a bus (DBC frames in, commands out).
+add_library(clutch_controller_bus src/bus_port.cpp)
+target_link_libraries(clutch_controller_bus PUBLIC clutch_controller clutch_protocol)
 target_include_directories(clutch_controller PUBLIC include)
 target_link_libraries(clutch_controller PUBLIC Eigen3::Eigen fmt::fmt PRIVATE ZLIB::ZLIB nlohmann_json::nlohmann_json)
 
 # Solves bounded least-squares problems given as JSON lines (for the scipy cross-check).
 add_executable(bvls_check tools/bvls_check.cpp)
 target_link_libraries(bvls_check PRIVATE clutch_controller nlohmann_json::nlohmann_json)
+
+# The in-process closed loop (plant + controller over the memory bus): tests, campaigns.
+add_library(clutch_closed_loop harness/closed_loop.cpp)
+target_include_directories(clutch_closed_loop PUBLIC harness)
+target_link_libraries(clutch_closed_loop PUBLIC clutch_controller_bus clutch_plant_bus)

@@ -45,50 +45,78 @@ Spread spread(std::vector<double> v) {
   return s;
 }
 
+}  // namespace
+
+PlantBusPort::PlantBusPort(PlantSim& sim, RunMode mode, proto::Transport* bus) : sim_(sim), mode_(mode), bus_(bus) {
+  const FrameSchedule sch = make_schedule(sim.params());
+  engine_every_ = sch.engine_every;
+  status_every_ = sch.status_every;
+  if (bus_) bus_->set_filters({{proto::TcuVfsCmd::kId, 0x7FF}});
+}
+
+void PlantBusPort::send_frames() {
+  if (!bus_) return;
+  const int64_t k = frame_index_++;
+  send(speeds_message(sim_), ctr_speeds_);
+  if (k % engine_every_ == 0) send(engine_message(sim_), ctr_engine_);
+  if (k % status_every_ == 0) send(status_message(sim_, static_cast<int>(mode_)), ctr_status_);
+  send(observer_message(sim_), ctr_obs_);  // last: it carries the plant time
+}
+
+std::optional<uint32_t> PlantBusPort::poll_commands(std::chrono::nanoseconds wait) {
+  std::optional<uint32_t> echo;
+  if (!bus_) return echo;
+  for (;;) {
+    proto::TimedFrame tf;
+    const auto st = bus_->receive(tf, wait);
+    if (st == proto::IoStatus::kTimeout) break;
+    if (st != proto::IoStatus::kOk)
+      throw std::runtime_error(fmt::format("CAN receive on {}: {} {}", bus_->describe(), proto::to_string(st), bus_->last_error()));
+    wait = std::chrono::nanoseconds(0);
+    if (tf.frame.id != proto::TcuVfsCmd::kId) continue;
+    const int64_t now = std::max(tf.timestamp_ns, bus_->now_ns());
+    if (cmd_rx_.on_frame(tf.frame, tf.timestamp_ns, now) == proto::DecodeError::kNone) {
+      const auto s = cmd_rx_.latest(now);
+      sim_.set_command(s->value.onc_pressure_cmd_kpa * 1e3, s->value.ofg_pressure_cmd_kpa * 1e3);
+      echo = echo_raw_of(s->value);
+    }
+  }
+  return echo;
+}
+
+template <typename M>
+void PlantBusPort::send(const M& m, uint8_t& counter) {
+  proto::CanFrame f;
+  proto::encode(m, counter, f);
+  counter = static_cast<uint8_t>((counter + 1) % 15);
+  for (int attempt = 0; attempt < 50; ++attempt) {
+    const auto st = bus_->send(f);
+    if (st == proto::IoStatus::kOk) {
+      ++frames_sent_;
+      return;
+    }
+    if (st != proto::IoStatus::kBusy)
+      throw std::runtime_error(fmt::format("CAN send on {}: {} {}", bus_->describe(), proto::to_string(st), bus_->last_error()));
+    timespec ts{0, 100'000};
+    nanosleep(&ts, nullptr);  // transmit queue full (a loaded bus): retry shortly
+  }
+  throw std::runtime_error(fmt::format("CAN send on {}: transmit queue stays full", bus_->describe()));
+}
+
+namespace {
+
 class Shell {
  public:
   Shell(PlantSim& sim, RunMode mode, proto::Transport* bus, lcm::LCM* lcm)
-      : sim_(sim), mode_(mode), bus_(bus), lcm_(lcm), schedule_(make_schedule(sim.params())) {
+      : sim_(sim), mode_(mode), lcm_(lcm), port_(sim, mode, bus) {
     ticks_per_frame_ = static_cast<int>(std::lround(sim.params().frame_period_s / sim.params().tick_s));
-    if (bus_) bus_->set_filters({{proto::TcuVfsCmd::kId, 0x7FF}});
     window_start_ns_ = mono_ns();
   }
 
   int ticks_per_frame() const { return ticks_per_frame_; }
 
-  // Sends the frames due at the current plant time (a frame boundary); TCM_TorqueObs
-  // goes last because it carries the plant time that closes the period.
-  void send_frames() {
-    if (!bus_) return;
-    const int64_t k = frame_index_++;
-    send(speeds_message(sim_), ctr_speeds_);
-    if (k % schedule_.engine_every == 0) send(engine_message(sim_), ctr_engine_);
-    if (k % schedule_.status_every == 0) send(status_message(sim_, static_cast<int>(mode_)), ctr_status_);
-    send(observer_message(sim_), ctr_obs_);
-  }
-
-  // Reads every pending command (waiting up to `wait` for the first); returns the echo of
-  // the newest accepted one.
-  std::optional<uint32_t> poll_commands(std::chrono::nanoseconds wait) {
-    std::optional<uint32_t> echo;
-    if (!bus_) return echo;
-    for (;;) {
-      proto::TimedFrame tf;
-      const auto st = bus_->receive(tf, wait);
-      if (st == proto::IoStatus::kTimeout) break;
-      if (st != proto::IoStatus::kOk)
-        throw std::runtime_error(fmt::format("CAN receive on {}: {} {}", bus_->describe(), proto::to_string(st), bus_->last_error()));
-      wait = std::chrono::nanoseconds(0);
-      if (tf.frame.id != proto::TcuVfsCmd::kId) continue;
-      const int64_t now = std::max(tf.timestamp_ns, proto::realtime_now_ns());
-      if (cmd_rx_.on_frame(tf.frame, tf.timestamp_ns, now) == proto::DecodeError::kNone) {
-        const auto s = cmd_rx_.latest(now);
-        sim_.set_command(s->value.onc_pressure_cmd_kpa * 1e3, s->value.ofg_pressure_cmd_kpa * 1e3);
-        echo = echo_raw_of(s->value);
-      }
-    }
-    return echo;
-  }
+  void send_frames() { port_.send_frames(); }
+  std::optional<uint32_t> poll_commands(std::chrono::nanoseconds wait) { return port_.poll_commands(wait); }
 
   void step(double wake_s) {
     const int64_t c0 = mono_ns();
@@ -126,9 +154,9 @@ class Shell {
       m.cvode_steps = st.steps;
       m.cvode_rhs_evals = st.rhs_evals;
       m.mode_switches = sim_.mode_switches();
-      m.frames_sent = frames_sent_;
-      m.commands_accepted = static_cast<int64_t>(cmd_rx_.counters().accepted);
-      m.commands_rejected = static_cast<int64_t>(cmd_rx_.counters().rejected_total());
+      m.frames_sent = port_.frames_sent();
+      m.commands_accepted = static_cast<int64_t>(port_.command_counters().accepted);
+      m.commands_rejected = static_cast<int64_t>(port_.command_counters().rejected_total());
       lcm_->publish("PLANT_TIMING", &m);
     }
     window_from_ = wake_.size();
@@ -153,8 +181,8 @@ class Shell {
     r.compute_p50_s = c.p50;
     r.compute_p99_s = c.p99;
     r.compute_max_s = c.max;
-    r.frames_sent = frames_sent_;
-    r.commands = cmd_rx_.counters();
+    r.frames_sent = port_.frames_sent();
+    r.commands = port_.command_counters();
     return r;
   }
 
@@ -199,35 +227,11 @@ class Shell {
     lcm_->publish("PLANT_TRUTH", &t);
   }
 
-  template <typename M>
-  void send(const M& m, uint8_t& counter) {
-    proto::CanFrame f;
-    proto::encode(m, counter, f);
-    counter = static_cast<uint8_t>((counter + 1) % 15);
-    for (int attempt = 0; attempt < 50; ++attempt) {
-      const auto st = bus_->send(f);
-      if (st == proto::IoStatus::kOk) {
-        ++frames_sent_;
-        return;
-      }
-      if (st != proto::IoStatus::kBusy)
-        throw std::runtime_error(fmt::format("CAN send on {}: {} {}", bus_->describe(), proto::to_string(st), bus_->last_error()));
-      timespec ts{0, 100'000};
-      nanosleep(&ts, nullptr);  // transmit queue full (a loaded bus): retry shortly
-    }
-    throw std::runtime_error(fmt::format("CAN send on {}: transmit queue stays full", bus_->describe()));
-  }
-
   PlantSim& sim_;
   RunMode mode_;
-  proto::Transport* bus_;
   lcm::LCM* lcm_;
-  FrameSchedule schedule_;
+  PlantBusPort port_;
   int ticks_per_frame_ = 2;
-  int64_t frame_index_ = 0;
-  uint8_t ctr_speeds_ = 0, ctr_engine_ = 0, ctr_status_ = 0, ctr_obs_ = 0;
-  int64_t frames_sent_ = 0;
-  proto::Receiver<proto::TcuVfsCmd> cmd_rx_;
   std::vector<double> wake_, compute_;
   int64_t late_ = 0, late_at_window_ = 0;
   size_t window_from_ = 0;

@@ -32,6 +32,7 @@ class MemoryBus::Port final : public Transport {
   }
   std::string channel() const override { return bus_->channel_; }
   std::string describe() const override { return "memory:" + bus_->channel_; }
+  int64_t now_ns() const override { return bus_->clock_(); }
 
  private:
   std::shared_ptr<MemoryBus> bus_;

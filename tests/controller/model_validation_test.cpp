@@ -109,7 +109,16 @@ TEST(ModelValidation, FittedOnNominalShiftsMatchesTheThesisOrBetter) {
   for (auto k : plant::all_thesis_profiles())
     if (k != plant::ThesisProfile::kBaseline) test.push_back(record(k, 0.25));
 
-  const ClutchModelParams initial;
+  // The fit starts from a rough hand calibration (not the controller's defaults, which
+  // are the result of this fit), so the figures do not depend on them.
+  ClutchModelParams initial;
+  initial.k1_fill = 1e-10;
+  initial.k2_fill = 1e-7;
+  initial.k1_drain = 4e-11;
+  initial.k2_drain = 3e-8;
+  initial.region1_s = 0.040;
+  initial.delay_s = 0.005;
+  initial.region4_tau_s = 0.010;
   std::vector<double> x{std::log(initial.k1_fill), std::log(initial.k2_fill), std::log(initial.k1_drain),
                         std::log(initial.k2_drain), initial.region1_s, initial.delay_s, initial.region4_tau_s};
   nlopt::opt opt(nlopt::LN_NELDERMEAD, 7);

@@ -28,21 +28,22 @@ struct ClutchModelParams {
   double k_return_npm = 60.0e3;
   double k_iso_npm = 1.0e6;
   double f0_n = 920.0;            // adapted (theta0)
-  // Flow (adapted: the fill pair is theta0's K1, K2)
-  double k1_fill = 1.0e-10;       // m^3/(s Pa)
-  double k2_fill = 1.0e-7;        // m^3/(s Pa^0.5)
-  double k1_drain = 4.0e-11;
-  double k2_drain = 3.0e-8;
+  // Flow (adapted: the fill pair is theta0's K1, K2). Defaults: the calibration fitted on
+  // the nominal plant by tests/controller/model_validation_test.cpp (Table 2.1).
+  double k1_fill = 1.76e-10;      // m^3/(s Pa)
+  double k2_fill = 1.01e-7;       // m^3/(s Pa^0.5)
+  double k1_drain = 4.1e-11;
+  double k2_drain = 2.88e-8;
   double sqrt_transition_pa = 500;  // sqrt(dP) regularised below this (numerical only)
   // Region 1
-  double region1_s = 0.040;       // line-fill time at the reference temperature
+  double region1_s = 0.039;       // line-fill time at the reference temperature
   double region1_ref_temp_c = 80;
   double region1_visc_exponent = 0.37;  // T1 ~ viscosity^exponent
   double viscosity_b_k = 3200;    // Andrade constant of the oil
   double fill_start_pa = 50e3;    // a command above this starts a fill (Region 1)
   // Region 4 and the VFS
   double delay_s = 0.005;         // T_d
-  double region4_tau_s = 0.010;   // T_p
+  double region4_tau_s = 0.011;   // T_p
   double return_lpf_tau_s = 0.030;  // 4 -> 3 low-pass
 };
 

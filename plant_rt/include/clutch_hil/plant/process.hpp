@@ -8,12 +8,15 @@
 // Truth (every tick) and timing (every second) go to LCM when an LCM instance is given.
 #pragma once
 #include <atomic>
+#include <chrono>
+#include <optional>
 #include <string>
 
 #include "clutch_hil/plant/profile.hpp"
 #include "clutch_hil/plant/sim.hpp"
 #include "clutch_hil/protocol/receiver.hpp"
 #include "clutch_hil/protocol/transport.hpp"
+#include "clutch_hil_messages.hpp"
 
 namespace lcm {
 class LCM;
@@ -47,6 +50,32 @@ struct RunReport {
 };
 
 RunReport run_plant(PlantSim& sim, protocol::Transport* bus, lcm::LCM* lcm, const RunOptions& opt);
+
+// The plant's side of the bus: sends each frame period's frames (TCM_TorqueObs last, with
+// the plant time) and takes the VFS commands through the real decode and E2E checks.
+// Used by run_plant and by in-process harnesses.
+class PlantBusPort {
+ public:
+  PlantBusPort(PlantSim& sim, RunMode mode, protocol::Transport* bus);
+  void send_frames();
+  // Reads every pending command (waiting up to `wait` for the first); applies the newest
+  // accepted one to the simulator and returns its plant-time echo.
+  std::optional<uint32_t> poll_commands(std::chrono::nanoseconds wait);
+  int64_t frames_sent() const { return frames_sent_; }
+  const protocol::RxCounters& command_counters() const { return cmd_rx_.counters(); }
+
+ private:
+  template <typename M>
+  void send(const M& m, uint8_t& counter);
+  PlantSim& sim_;
+  RunMode mode_;
+  protocol::Transport* bus_;
+  int engine_every_, status_every_;
+  int64_t frame_index_ = 0;
+  uint8_t ctr_speeds_ = 0, ctr_engine_ = 0, ctr_status_ = 0, ctr_obs_ = 0;
+  int64_t frames_sent_ = 0;
+  protocol::Receiver<protocol::TcuVfsCmd> cmd_rx_;
+};
 // The human summary plant_rt prints on exit.
 std::string format_report(const RunReport& r, const PlantSim& sim, RunMode mode);
 

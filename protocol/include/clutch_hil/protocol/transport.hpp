@@ -58,6 +58,9 @@ class Transport {
   virtual std::string channel() const = 0;
   virtual std::string describe() const = 0;
   virtual std::string last_error() const { return last_error_; }
+  // Now, on the clock of this transport's receive timestamps (CLOCK_REALTIME for real
+  // buses; the owner's clock for the memory bus), for judging the age of frames.
+  virtual int64_t now_ns() const;
 
  protected:
   std::string last_error_;
@@ -71,5 +74,6 @@ std::unique_ptr<Transport> open_transport(std::string_view spec);
 
 bool matches(const std::vector<IdFilter>& filters, const CanFrame& f);
 int64_t realtime_now_ns();
+inline int64_t Transport::now_ns() const { return realtime_now_ns(); }
 
 }  // namespace clutch_hil::protocol

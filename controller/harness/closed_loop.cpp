@@ -1,0 +1,58 @@
+#include "closed_loop.hpp"
+
+#include <cmath>
+
+#include "clutch_hil/controller/bus_port.hpp"
+#include "clutch_hil/plant/process.hpp"
+#include "clutch_hil/protocol/memory_bus.hpp"
+
+namespace clutch_hil::harness {
+
+ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg) {
+  plant::PlantSim sim(cfg.plant, cfg.seed);
+  auto bus = protocol::MemoryBus::create("mem0", [&] { return static_cast<int64_t>(std::llround(sim.time_s() * 1e9)); });
+  auto plant_end = bus->connect();
+  auto ctrl_end = bus->connect();
+  plant::PlantBusPort plant_port(sim, plant::RunMode::kLockstep, plant_end.get());
+  controller::ControllerBusPort ctrl_port(ctrl_end.get());
+  controller::ControllerParams& cp = cfg.controller;
+  controller::ControllerState cs = controller::initial_controller_state(cp, 0);
+  const int per_frame = static_cast<int>(std::lround(cfg.plant.frame_period_s / cfg.plant.tick_s));
+  ClosedLoopResult res;
+  size_t truth_seen = 0;
+  std::vector<controller::ShiftSummary> pending;
+  while (!sim.done()) {
+    plant_port.send_frames();
+    const int64_t now = static_cast<int64_t>(std::llround(sim.time_s() * 1e9));
+    if (ctrl_port.poll(std::chrono::nanoseconds(0), now) > 0) {
+      const controller::ControllerInputs in = ctrl_port.inputs(now, ctrl_port.plant_time_s());
+      const controller::ControllerOutputs out = controller::controller_step(cs, in, cp);
+      ctrl_port.send_command(out);
+      if (cfg.on_tick) cfg.on_tick(sim, cs, in);
+      if (cs.summary_ready) pending.push_back(cs.current);
+    }
+    plant_port.poll_commands(std::chrono::nanoseconds(0));
+    for (int i = 0; i < per_frame && !sim.done(); ++i) sim.step();
+    // Pair each controller summary with the plant's truth of that shift once it is known.
+    while (!pending.empty() && truth_seen < sim.finished_shifts().size()) {
+      ShiftRecord rec;
+      rec.summary = pending.front();
+      pending.erase(pending.begin());
+      rec.truth = sim.finished_shifts()[truth_seen++];
+      const auto& m = rec.summary;
+      if (m.t23_hat_s >= 0 && m.t23_s >= 0) rec.e_t23_s = m.t23_hat_s - m.t23_s;
+      if (m.t34_hat_s >= 0 && m.t34_s >= 0) rec.e_t34_s = m.t34_hat_s - m.t34_s;
+      if (m.t23_s >= 0 && rec.truth.t23_s >= 0) rec.det_err_t23_s = (m.start_s + m.t23_s) - rec.truth.t23_s;
+      if (m.t34_s >= 0 && rec.truth.t34_s >= 0) rec.det_err_t34_s = (m.start_s + m.t34_s) - rec.truth.t34_s;
+      if (cfg.after_shift) cfg.after_shift(rec, cs, cp);
+      res.shifts.push_back(rec);
+    }
+  }
+  res.rejected_frames = ctrl_port.counters().rejected_total() + plant_port.command_counters().rejected_total();
+  res.controller_rx = ctrl_port.counters();
+  res.plant_rx = plant_port.command_counters();
+  res.sim_s = sim.time_s();
+  return res;
+}
+
+}  // namespace clutch_hil::harness

@@ -1,0 +1,42 @@
+// In-process closed loop: the real plant simulator and the real controller linked over the
+// in-memory bus, in lockstep, through the real codec, E2E and receiver layers, in one
+// thread (no hand-offs), so thousands of shifts fit in a test suite. The bus clock is
+// the plant time, so a run is deterministic for a seed. This is the only code that links
+// plant and controller; the controller binary never does.
+#pragma once
+#include <functional>
+#include <vector>
+
+#include "clutch_hil/controller/shift_controller.hpp"
+#include "clutch_hil/plant/sim.hpp"
+#include "clutch_hil/protocol/receiver.hpp"
+
+namespace clutch_hil::harness {
+
+struct ShiftRecord {
+  controller::ShiftSummary summary;  // what the controller saw and did
+  plant::ShiftTruth truth;           // what the plant's physics did (times absolute)
+  double e_t23_s = 0, e_t34_s = 0;   // model minus detected (3.7)/(3.8)
+  double det_err_t23_s = 0, det_err_t34_s = 0;  // detected minus truth
+};
+
+struct ClosedLoopConfig {
+  plant::PlantParams plant;
+  controller::ControllerParams controller;
+  uint64_t seed = 1;
+  // Called after each shift the controller completed or aborted (the adapter, learning).
+  std::function<void(const ShiftRecord&, controller::ControllerState&, controller::ControllerParams&)> after_shift;
+  // Called after every control tick with the plant (truth) and the controller state.
+  std::function<void(const plant::PlantSim&, const controller::ControllerState&, const controller::ControllerInputs&)> on_tick;
+};
+
+struct ClosedLoopResult {
+  std::vector<ShiftRecord> shifts;
+  uint64_t rejected_frames = 0;
+  protocol::RxCounters controller_rx, plant_rx;
+  double sim_s = 0;
+};
+
+ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg);
+
+}  // namespace clutch_hil::harness

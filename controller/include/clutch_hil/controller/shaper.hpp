@@ -1,0 +1,57 @@
+// Open-loop shaper of Regions 1-2, theta1 = {eps_s, P_s, s2} (thesis section 3.4).
+//
+// Boost: the boost pressure is commanded until the earlier of
+//   lower limit: the estimated pressure is within eps_s of the estimated stroke pressure
+//                (the model pressure where the clutch gains capacity, at x_free), or
+//   upper limit: t23 detected from torque, or the model's t23 reached.
+// Stroke: P_s + s2 (t - t_boost_end) until torque capacity (t23 or model t23).
+// Stroke-pressure learning (3.4.2): P_s is commanded deliberately low; when the model's
+// piston reverses (under-stroke), P_s is raised within the shift until it moves forward
+// again; the converged values of several shifts are averaged into the learned P_s.
+// A fixed calibrated strategy (boost time and P_s constants, section 3.2) is the baseline.
+#pragma once
+#include <vector>
+
+#include "clutch_hil/controller/estimator.hpp"
+
+namespace clutch_hil::controller {
+
+struct Theta1 {
+  double eps_s_pa = 3e3;
+  double p_s_pa = 112e3;
+  double s2_paps = 60e3;
+};
+
+struct ShaperParams {
+  bool adaptive = true;            // false: the calibrated baseline strategy
+  double boost_pa = 600e3;
+  double boost_max_s = 0.25;       // safety cap on the dynamic boost
+  double baseline_boost_s = 0.100; // baseline: calibrated boost time
+  double baseline_p_s_pa = 140e3;  // baseline: calibrated stroke pressure
+  double undershoot_pa = 10e3;     // learning: P_s starts this far below the learned value
+  double raise_paps = 400e3;       // learning: raise rate while the piston reverses
+  int average_shifts = 5;          // learned P_s = mean of this many converged values
+  bool learn_p_s = true;
+};
+
+enum class ShaperStage { kBoost, kStroke, kDone };
+
+struct ShaperState {
+  ShaperStage stage = ShaperStage::kBoost;
+  double start_s = 0, boost_end_s = -1;
+  double p_s_cmd_pa = 0;           // stroke pressure commanded in this shift
+  bool reversed_seen = false;
+  double converged_p_s_pa = -1;    // this shift's converged stroke pressure (learning)
+  int forward_ticks = 0;
+};
+
+ShaperState shaper_start(double t_s);
+// The ONC command of Regions 1-2 at time t; advances the stage.
+double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchModelParams& model, bool t23_detected,
+                      double t_s, const Theta1& th, const ShaperParams& p);
+// The estimated stroke pressure: model pressure at x_free (where capacity starts).
+double estimated_stroke_pressure_pa(const ClutchModelParams& model);
+// After a shift: fold its converged value into theta1.P_s (average of recent shifts).
+Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, const ShaperState& s, const ShaperParams& p);
+
+}  // namespace clutch_hil::controller

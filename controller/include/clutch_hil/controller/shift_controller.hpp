@@ -1,0 +1,124 @@
+// The shift scheduler and sequencer: decides the 1->2 upshift from vehicle speed and
+// pedal, runs its phases (boost, stroke, torque phase, inertia phase, lock-up) with the
+// estimator, the shaper, the closed loops and the torque feedback, and aborts to a safe
+// state (shift abandoned, 1st held: off-going clutch applied, on-coming released) on
+// stale, missing or corrupt input, saying why. One step per control tick, a pure function
+// of the explicit state, the inputs and time; the per-shift summary it produces feeds the
+// adapter (adapter.hpp) and the learned-state store.
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "clutch_hil/controller/closed_loop.hpp"
+#include "clutch_hil/controller/estimator.hpp"
+#include "clutch_hil/controller/feedback.hpp"
+#include "clutch_hil/controller/shaper.hpp"
+
+namespace clutch_hil::controller {
+
+enum class Phase : int { kIdle = 0, kBoost = 1, kStroke = 2, kTorque = 3, kInertia = 4, kLockUp = 5, kAborted = 6, kSettle = 7 };
+const char* to_string(Phase p);
+
+// Fault bits (TCU_Status.FaultFlags).
+namespace fault {
+constexpr uint16_t kSpeedsStale = 1 << 0;
+constexpr uint16_t kObserverStale = 1 << 1;
+constexpr uint16_t kEngineStale = 1 << 2;
+constexpr uint16_t kStatusStale = 1 << 3;
+constexpr uint16_t kObserverInvalid = 1 << 4;
+constexpr uint16_t kCorruptFrames = 1 << 5;
+constexpr uint16_t kStoreRefused = 1 << 6;
+constexpr uint16_t kShiftTimeout = 1 << 7;
+}  // namespace fault
+
+struct ControllerInputs {
+  double t_s = 0;                       // controller time (the plant time in lockstep)
+  bool speeds_fresh = false, observer_fresh = false, engine_fresh = false, status_fresh = false;
+  double turbine_radps = 0, output_radps = 0, engine_radps = 0;
+  double engine_torque_nm = 0, pedal = 0;
+  double observer_torque_nm = 0;
+  bool observer_valid = false;
+  int gear_engaged = 1;
+  bool sequence_reset = false;
+  double oil_temp_c = 80;
+  uint64_t corrupt_frames = 0;          // cumulative rejections of the receivers
+};
+
+struct ControllerParams {
+  ClutchModelParams model;              // theta0 lives in model.k1_fill, k2_fill, f0_n
+  ShaperParams shaper;
+  ClosedLoopParams loops;
+  DetectorParams detector;
+  DrivelineCalibration driveline;
+  ClutchTorqueMap onc_map;
+  ClutchTorqueMap ofg_map{0.12, 0.075, 0.009, 1000, 6};
+  double line_pa = 1.6e6;
+  double final_drive = 3.2, wheel_radius_m = 0.33;
+  double shift_speed_base_mps = 4.8;    // schedule: upshift above base + slope * pedal
+  double shift_speed_per_pedal_mps = 4.0;
+  double max_shift_s = 1.5;             // a shift not locked by then is abandoned
+  uint64_t corrupt_burst = 5;           // this many new corrupt frames in one tick: abort
+  double dt_s = 0.002;
+  double tare_window_s = 0.030;         // no detection before the tare has a value
+  double tare_tau_s = 0.060;            // tare tracking while the piston is far from x_free
+  double tare_margin = 0.35;            // "far": beyond x_free + margin (x_max - x_free)
+  double turbine_torque_tau_s = 0.050;  // low-pass of the converter-map turbine torque
+};
+
+struct ShiftSummary {
+  int index = 0;
+  bool aborted = false;
+  std::string abort_reason;
+  double start_s = 0;
+  double t23_hat_s = -1, t34_hat_s = -1, t23_s = -1, t34_s = -1;  // model and detected, from start
+  double boost_time_s = 0, stroke_pressure_pa = 0, converged_p_s_pa = -1;
+  double shift_time_s = -1, fill_delay_s = -1;
+  double torque_dip_nm = 0, torque_peak_nm = 0, turbine_flare_radps = 0, clutch_energy_j = 0;
+  // Region-4 samples of the inertia phase (lag-aligned estimated pressure, clutch torque)
+  // for the identification of F0.
+  std::vector<double> r4_pressure_pa, r4_torque_nm;
+  // The shift's ONC command history at dt (the adapter re-runs the model on it).
+  std::vector<double> onc_cmd_pa;
+};
+
+struct ControllerState {
+  Phase phase = Phase::kIdle;
+  double phase_start_s = 0;
+  EstimatorState est;
+  ShaperState shaper;
+  DetectorState detector;
+  Pi torque_pi, ratio_pi;
+  Theta1 theta1;
+  std::vector<double> p_s_samples;
+  double onc_cmd_pa = 0, ofg_cmd_pa = 0;
+  double prev_turbine = 0, prev_output = 0, prev_engine = 0;
+  double a_t = 0, a_o = 0, a_e = 0;     // filtered accelerations, rad/s^2
+  double onc_torque_est_nm = 0;          // tared: zero while the clutch surely has no capacity
+  int tare_n = 0;                        // offset of the torque estimate (engine-torque bias,
+  double tare_nm = 0;                    // converter maps, observer), tracked before t23
+  double turbine_torque_est_nm = 0;
+  double pre_shift_torque_nm = 0;
+  double t_inertia_start_s = -1;
+  double w_o_at_inertia = 0;
+  double lockup_cmd_pa = 0;
+  uint16_t faults = 0;
+  uint64_t corrupt_seen = 0;
+  bool armed = true;                    // a shift may start (after a reset)
+  int shift_index = 0;
+  ShiftSummary current;
+  bool summary_ready = false;           // a shift ended this tick: `current` holds it
+};
+
+struct ControllerOutputs {
+  double onc_pa = 0, ofg_pa = 0;
+  Phase phase = Phase::kIdle;
+  int region = 0;
+  uint16_t faults = 0;
+  int current_gear = 1, target_gear = 1;
+};
+
+ControllerState initial_controller_state(const ControllerParams& p, double t_s);
+ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in, const ControllerParams& p);
+
+}  // namespace clutch_hil::controller

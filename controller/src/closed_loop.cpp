@@ -1,0 +1,18 @@
+#include "clutch_hil/controller/closed_loop.hpp"
+
+#include <algorithm>
+
+namespace clutch_hil::controller {
+
+double ClutchTorqueMap::pressure_for(double torque_nm) const {
+  return (std::max(0.0, torque_nm) / (mu * radius_m * faces) + f0_n) / area_m2;
+}
+
+double Pi::step(double e, double dt, double kp, double ki, double lo, double hi) {
+  const double out = kp * e + ki * (integral + e * dt);
+  // Anti-windup: integrate only while the output is not saturated in the error's direction.
+  if (!((out > hi && e > 0) || (out < lo && e < 0))) integral += e * dt;
+  return std::clamp(kp * e + ki * integral, lo, hi);
+}
+
+}  // namespace clutch_hil::controller

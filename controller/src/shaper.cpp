@@ -1,0 +1,63 @@
+#include "clutch_hil/controller/shaper.hpp"
+
+#include <numeric>
+
+namespace clutch_hil::controller {
+
+ShaperState shaper_start(double t_s) {
+  ShaperState s;
+  s.start_s = t_s;
+  return s;
+}
+
+double estimated_stroke_pressure_pa(const ClutchModelParams& m) { return model_pressure_pa(m, m.x_free_m); }
+
+double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchModelParams& model, bool t23_detected,
+                      double t, const Theta1& th, const ShaperParams& p) {
+  const bool capacity = t23_detected || est.t23_s >= 0;
+  if (s.stage == ShaperStage::kBoost) {
+    bool end = false;
+    if (p.adaptive) {
+      const bool lower = est.region >= 2 && est.p_pa >= estimated_stroke_pressure_pa(model) - th.eps_s_pa;
+      end = lower || capacity || t - s.start_s >= p.boost_max_s;
+    } else {
+      end = t - s.start_s >= p.baseline_boost_s;
+    }
+    if (!end) return p.boost_pa;
+    s.stage = ShaperStage::kStroke;
+    s.boost_end_s = t;
+    s.p_s_cmd_pa = !p.adaptive ? p.baseline_p_s_pa : (p.learn_p_s ? th.p_s_pa - p.undershoot_pa : th.p_s_pa);
+  }
+  if (s.stage == ShaperStage::kStroke) {
+    if (p.adaptive && capacity) {
+      s.stage = ShaperStage::kDone;
+    } else if (!p.adaptive && capacity && t23_detected) {
+      s.stage = ShaperStage::kDone;
+    } else {
+      if (p.adaptive && p.learn_p_s && s.converged_p_s_pa < 0) {
+        // Under-stroke technique: raise P_s while the model piston goes back; the value
+        // at which it has moved forward again for a few ticks is this shift's P_s.
+        if (est.reversed) {
+          s.reversed_seen = true;
+          s.forward_ticks = 0;
+          s.p_s_cmd_pa += p.raise_paps * 0.002;
+        } else if (s.reversed_seen && est.dxdt_mps < 0) {
+          if (++s.forward_ticks >= 3) s.converged_p_s_pa = s.p_s_cmd_pa;
+        }
+      }
+      return s.p_s_cmd_pa + th.s2_paps * (t - s.boost_end_s);
+    }
+  }
+  return s.p_s_cmd_pa + th.s2_paps * (t - s.boost_end_s);
+}
+
+Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, const ShaperState& s, const ShaperParams& p) {
+  Theta1 n = th;
+  if (!p.adaptive || !p.learn_p_s || s.converged_p_s_pa <= 0) return n;
+  samples.push_back(s.converged_p_s_pa);
+  while (static_cast<int>(samples.size()) > p.average_shifts) samples.erase(samples.begin());
+  n.p_s_pa = std::accumulate(samples.begin(), samples.end(), 0.0) / static_cast<double>(samples.size());
+  return n;
+}
+
+}  // namespace clutch_hil::controller

@@ -1,0 +1,253 @@
+#include "clutch_hil/controller/shift_controller.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace clutch_hil::controller {
+
+const char* to_string(Phase p) {
+  switch (p) {
+    case Phase::kIdle: return "idle";
+    case Phase::kBoost: return "boost";
+    case Phase::kStroke: return "stroke";
+    case Phase::kTorque: return "torque_phase";
+    case Phase::kInertia: return "inertia_phase";
+    case Phase::kLockUp: return "lock_up";
+    case Phase::kAborted: return "aborted";
+    case Phase::kSettle: return "settle";
+  }
+  return "?";
+}
+
+ControllerState initial_controller_state(const ControllerParams& p, double t_s) {
+  ControllerState s;
+  s.est = initial_estimator_state(p.model, t_s);
+  s.phase_start_s = t_s;
+  s.theta1.p_s_pa = estimated_stroke_pressure_pa(p.model);
+  s.ofg_cmd_pa = p.line_pa;
+  return s;
+}
+
+namespace {
+
+bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
+
+void finish(ControllerState& s, const ControllerInputs& in, bool aborted, const std::string& why) {
+  ShiftSummary& m = s.current;
+  m.aborted = aborted;
+  m.abort_reason = why;
+  m.t23_hat_s = s.est.t23_s < 0 ? -1 : s.est.t23_s - m.start_s;
+  m.t34_hat_s = s.est.t34_s < 0 ? -1 : s.est.t34_s - m.start_s;
+  m.t23_s = s.detector.t23_s < 0 ? -1 : s.detector.t23_s - m.start_s;
+  m.t34_s = s.detector.t34_s < 0 ? -1 : s.detector.t34_s - m.start_s;
+  m.boost_time_s = s.shaper.boost_end_s < 0 ? in.t_s - m.start_s : s.shaper.boost_end_s - m.start_s;
+  m.stroke_pressure_pa = s.shaper.p_s_cmd_pa;
+  m.converged_p_s_pa = s.shaper.converged_p_s_pa;
+  m.fill_delay_s = m.t23_s;
+  if (!aborted) m.shift_time_s = in.t_s - m.start_s;
+  s.summary_ready = true;
+  s.phase = aborted ? Phase::kAborted : Phase::kSettle;
+  s.phase_start_s = in.t_s;
+}
+
+}  // namespace
+
+ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in, const ControllerParams& p) {
+  const double dt = p.dt_s;
+  s.summary_ready = false;
+  // Accelerations from the speeds for the inertia terms of the torque estimate: a filtered
+  // derivative (40 ms), since the edge-timed speeds are noisy tick to tick. The engine's
+  // J_e a_e term is left out: its speed arrives only every 10 ms and barely moves in the
+  // torque phase.
+  if (in.speeds_fresh) {
+    auto filt = [&](double& a, double& prev, double w) {
+      if (prev != 0) a += dt / 0.040 * ((w - prev) / dt - a);
+      prev = w;
+    };
+    filt(s.a_t, s.prev_turbine, in.turbine_radps);
+    filt(s.a_o, s.prev_output, in.output_radps);
+  }
+  uint16_t faults = 0;
+  if (!in.speeds_fresh) faults |= fault::kSpeedsStale;
+  if (!in.observer_fresh) faults |= fault::kObserverStale;
+  if (!in.engine_fresh) faults |= fault::kEngineStale;
+  if (!in.status_fresh) faults |= fault::kStatusStale;
+  if (in.observer_fresh && !in.observer_valid) faults |= fault::kObserverInvalid;
+  const uint64_t new_corrupt = in.corrupt_frames - std::min(in.corrupt_frames, s.corrupt_seen);
+  s.corrupt_seen = in.corrupt_frames;
+  if (new_corrupt >= p.corrupt_burst) faults |= fault::kCorruptFrames;
+  s.faults = faults | (s.faults & (fault::kStoreRefused | fault::kShiftTimeout));
+
+  // The bench resets the vehicle to 1st between shifts: start over.
+  if (in.sequence_reset) {
+    if (shifting(s.phase)) finish(s, in, true, "bench reset during the shift");
+    s.phase = Phase::kIdle;
+    s.est = initial_estimator_state(p.model, in.t_s);
+    s.armed = true;
+    s.onc_cmd_pa = 0;
+    s.ofg_cmd_pa = p.line_pa;
+    return {s.onc_cmd_pa, s.ofg_cmd_pa, s.phase, s.est.region, s.faults, 1, 1};
+  }
+
+  s.est = estimator_step(s.est, s.onc_cmd_pa, in.oil_temp_c, dt, p.model);
+  // The converter maps are steep near coupling, so the turbine torque from two noisy,
+  // differently sampled speeds is noisy tick to tick; it changes slowly (the engine is
+  // near steady state through the fill), so it is low-passed.
+  {
+    const double tt = turbine_torque_nm(p.driveline, in.engine_radps, in.turbine_radps);
+    if (s.turbine_torque_est_nm == 0) s.turbine_torque_est_nm = tt;
+    s.turbine_torque_est_nm += dt / p.turbine_torque_tau_s * (tt - s.turbine_torque_est_nm);
+  }
+  if (s.phase >= Phase::kInertia && s.phase != Phase::kAborted) {
+    s.onc_torque_est_nm = onc_torque_inertia_phase_nm(p.driveline, s.a_o, in.observer_torque_nm);
+  } else {
+    const double raw = onc_torque_torque_phase_nm(p.driveline, s.turbine_torque_est_nm, s.a_t, s.a_o, in.observer_torque_nm);
+    // Tare: while the model says the piston is still far from x_free, the clutch carries
+    // no torque, so the estimate's slow drift (engine-torque bias, converter maps, observer
+    // lag as the vehicle accelerates) is tracked and removed; frozen once the piston nears
+    // the isolation spring.
+    const bool far = s.est.region <= 1 ||
+                     (s.est.region == 2 && s.est.x_m > p.model.x_free_m + p.tare_margin * (p.model.x_max_m - p.model.x_free_m));
+    if ((s.phase == Phase::kBoost || s.phase == Phase::kStroke) && far && s.detector.t23_s < 0) {
+      // A plain mean over the first window, then tracking.
+      ++s.tare_n;
+      const double w = std::max(dt / p.tare_tau_s, 1.0 / s.tare_n);
+      s.tare_nm += w * (raw - s.tare_nm);
+    }
+    s.onc_torque_est_nm = raw - s.tare_nm;
+  }
+
+  if (shifting(s.phase)) {
+    std::string why;
+    if (!in.speeds_fresh) why = "stale or missing TCM_Speeds";
+    else if (!in.observer_fresh) why = "stale or missing TCM_TorqueObs";
+    else if (!in.engine_fresh) why = "stale or missing ECM_Engine";
+    else if (faults & fault::kCorruptFrames) why = "burst of corrupt frames";
+    else if (!in.observer_valid && s.phase < Phase::kInertia) why = "torque observer not valid";
+    else if (in.t_s - s.current.start_s > p.max_shift_s) {
+      why = "shift did not lock up in time";
+      s.faults |= fault::kShiftTimeout;
+    }
+    if (!why.empty()) finish(s, in, true, why);
+  }
+
+  const DrivelineCalibration& d = p.driveline;
+  const double v_mps = in.output_radps / p.final_drive * p.wheel_radius_m;
+  switch (s.phase) {
+    case Phase::kIdle: {
+      s.onc_cmd_pa = 0;
+      s.ofg_cmd_pa = p.line_pa;
+      const bool ready = in.speeds_fresh && in.observer_fresh && in.engine_fresh && in.observer_valid && in.gear_engaged == 1;
+      if (s.armed && ready && v_mps > p.shift_speed_base_mps + p.shift_speed_per_pedal_mps * in.pedal) {
+        s.phase = Phase::kBoost;
+        s.phase_start_s = in.t_s;
+        s.armed = false;
+        s.shaper = shaper_start(in.t_s);
+        detector_reset(s.detector);
+        s.torque_pi = Pi{};
+        s.ratio_pi = Pi{};
+        s.est = initial_estimator_state(p.model, in.t_s);
+        s.current = ShiftSummary{};
+        s.current.index = s.shift_index++;
+        s.current.start_s = in.t_s;
+        s.pre_shift_torque_nm = in.observer_torque_nm;
+
+        s.tare_n = 0;
+        s.tare_nm = 0;
+        s.t_inertia_start_s = -1;
+      }
+      break;
+    }
+    case Phase::kBoost:
+    case Phase::kStroke: {
+      if (in.t_s - s.current.start_s >= p.tare_window_s) detector_add(s.detector, in.t_s, s.onc_torque_est_nm, p.detector);
+      s.onc_cmd_pa = shaper_command(s.shaper, s.est, p.model, s.detector.t23_s >= 0, in.t_s, s.theta1, p.shaper);
+      s.ofg_cmd_pa = p.line_pa;
+      s.phase = s.shaper.stage == ShaperStage::kBoost ? Phase::kBoost : Phase::kStroke;
+      if (s.shaper.stage == ShaperStage::kDone) {
+        s.phase = Phase::kTorque;
+        s.phase_start_s = in.t_s;
+      }
+      break;
+    }
+    case Phase::kTorque: {
+      detector_add(s.detector, in.t_s, s.onc_torque_est_nm, p.detector);
+      const double tt = std::max(0.0, s.turbine_torque_est_nm);
+      const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.torque_phase_s);
+      const double target = tt * frac;
+      const double ff = p.onc_map.pressure_for(target);
+      const double fb = s.torque_pi.step(target - s.onc_torque_est_nm, dt, p.loops.kp_torque_papnm,
+                                         p.loops.ki_torque_papnms, -300e3, 300e3);
+      // Never below the stroke command: the piston must keep stroking until it carries torque.
+      s.onc_cmd_pa = std::clamp(std::max(ff + fb, s.shaper.p_s_cmd_pa), 0.0, p.line_pa);
+      const double still = std::max(p.loops.ofg_floor_nm, (tt - std::max(0.0, s.onc_torque_est_nm)) * p.loops.ofg_margin);
+      s.ofg_cmd_pa = std::min(p.line_pa, p.ofg_map.pressure_for(still));
+      if (frac >= 1.0 || s.onc_torque_est_nm >= 0.95 * tt) {
+        s.phase = Phase::kInertia;
+        s.phase_start_s = in.t_s;
+        s.t_inertia_start_s = in.t_s;
+        s.w_o_at_inertia = in.output_radps;
+      }
+      break;
+    }
+    case Phase::kInertia: {
+      detector_add(s.detector, in.t_s, s.onc_torque_est_nm, p.detector);
+      const double tt = std::max(0.0, s.turbine_torque_est_nm);
+      const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.inertia_phase_s);
+      const double sr_target = d.ratio_1 + (d.ratio_2 - d.ratio_1) * frac;
+      const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
+      const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / p.loops.inertia_phase_s;  // rad/s^2
+      const double ff = p.onc_map.pressure_for(tt + d.turbine_inertia_kgm2 * decel);
+      const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);
+      s.onc_cmd_pa = std::clamp(ff + fb, 0.0, p.line_pa);
+      s.ofg_cmd_pa = 0;
+      // Region-4 samples for F0: the model pressure (lag-aligned below) and clutch torque.
+      if (s.est.region == 4) {
+        s.current.r4_pressure_pa.push_back(s.est.p_pa);
+        s.current.r4_torque_nm.push_back(s.onc_torque_est_nm);
+      }
+      if (std::abs(in.turbine_radps - d.ratio_2 * in.output_radps) < p.loops.lock_slip_radps) {
+        s.phase = Phase::kLockUp;
+        s.phase_start_s = in.t_s;
+        s.lockup_cmd_pa = s.onc_cmd_pa;
+      }
+      break;
+    }
+    case Phase::kLockUp:
+      s.lockup_cmd_pa = std::min(p.loops.lock_pa, s.lockup_cmd_pa + p.loops.lock_ramp_paps * dt);
+      s.onc_cmd_pa = s.lockup_cmd_pa;
+      s.ofg_cmd_pa = 0;
+      if (in.gear_engaged == 2 || in.t_s - s.phase_start_s > 0.3) finish(s, in, false, "");
+      break;
+    case Phase::kSettle:
+      s.onc_cmd_pa = p.loops.lock_pa;
+      s.ofg_cmd_pa = 0;
+      break;
+    case Phase::kAborted:
+      // Safe state: 1st gear held, the on-coming clutch released.
+      s.onc_cmd_pa = 0;
+      s.ofg_cmd_pa = p.line_pa;
+      break;
+  }
+
+  if (shifting(s.phase)) {
+    ShiftSummary& m = s.current;
+    m.onc_cmd_pa.push_back(s.onc_cmd_pa);
+    m.torque_dip_nm = std::max(m.torque_dip_nm, s.pre_shift_torque_nm - in.observer_torque_nm);
+    m.torque_peak_nm = std::max(m.torque_peak_nm, in.observer_torque_nm - s.pre_shift_torque_nm);
+    m.turbine_flare_radps = std::max(m.turbine_flare_radps, in.turbine_radps - d.ratio_1 * in.output_radps);
+    const double slip = in.turbine_radps - d.ratio_2 * in.output_radps;
+    m.clutch_energy_j += std::max(0.0, s.onc_torque_est_nm) * std::max(0.0, slip) * dt;
+  }
+  ControllerOutputs out;
+  out.onc_pa = s.onc_cmd_pa;
+  out.ofg_pa = s.ofg_cmd_pa;
+  out.phase = s.phase;
+  out.region = s.est.region;
+  out.faults = s.faults;
+  out.current_gear = s.phase == Phase::kSettle ? 2 : 1;
+  out.target_gear = shifting(s.phase) || s.phase == Phase::kSettle ? 2 : 1;
+  return out;
+}
+
+}  // namespace clutch_hil::controller

@@ -1,0 +1,43 @@
+// The controller against the real plant in the in-process closed loop: shifts complete,
+// nothing is rejected on the bus, and the figures of each shift are printed.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "closed_loop.hpp"
+
+using namespace clutch_hil;
+
+namespace {
+void print(const harness::ClosedLoopResult& r) {
+  for (int i = 1; i < protocol::kDecodeErrorCount; ++i)
+    if (r.controller_rx.rejected[static_cast<size_t>(i)] || r.plant_rx.rejected[static_cast<size_t>(i)])
+      std::printf("rejected %s: controller %llu, plant %llu\n", protocol::to_string(static_cast<protocol::DecodeError>(i)).data(),
+                  static_cast<unsigned long long>(r.controller_rx.rejected[static_cast<size_t>(i)]),
+                  static_cast<unsigned long long>(r.plant_rx.rejected[static_cast<size_t>(i)]));
+  std::printf("%5s %8s %8s %8s %8s %8s %8s %8s %7s %7s %7s %7s %s\n", "shift", "t23hat", "t23det", "t23true", "t34hat",
+              "t34det", "t34true", "shift_s", "dip", "peak", "flare", "Ps_kPa", "abort");
+  for (const auto& s : r.shifts) {
+    const auto& m = s.summary;
+    std::printf("%5d %8.3f %8.3f %8.3f %8.3f %8.3f %8.3f %8.3f %7.1f %7.1f %7.1f %7.1f %s\n", m.index, m.t23_hat_s, m.t23_s,
+                s.truth.t23_s < 0 ? -1 : s.truth.t23_s - m.start_s, m.t34_hat_s, m.t34_s,
+                s.truth.t34_s < 0 ? -1 : s.truth.t34_s - m.start_s, m.shift_time_s, m.torque_dip_nm, m.torque_peak_nm,
+                m.turbine_flare_radps, m.stroke_pressure_pa / 1e3, m.abort_reason.c_str());
+  }
+}
+}  // namespace
+
+TEST(ClosedLoop, AdaptiveControllerShiftsTheNominalPlant) {
+  harness::ClosedLoopConfig cfg;
+  cfg.plant.sequence.repetitions = 6;
+  const auto r = harness::run_closed_loop(cfg);
+  print(r);
+  ASSERT_EQ(r.shifts.size(), 6u);
+  EXPECT_EQ(r.rejected_frames, 0u);
+  for (const auto& s : r.shifts) {
+    EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+    EXPECT_GT(s.summary.shift_time_s, 0.3);
+    EXPECT_LT(s.summary.shift_time_s, 1.0);
+    EXPECT_GE(s.truth.lockup_s, 0);
+  }
+}
