@@ -19,3 +19,7 @@ target_link_libraries(bvls_check PRIVATE clutch_controller nlohmann_json::nlohma
 add_library(clutch_closed_loop harness/closed_loop.cpp)
 target_include_directories(clutch_closed_loop PUBLIC harness)
 target_link_libraries(clutch_closed_loop PUBLIC clutch_controller_bus clutch_plant_bus)
+
+find_package(tomlplusplus REQUIRED)
+add_executable(controller src/main.cpp)
+target_link_libraries(controller PRIVATE clutch_controller_bus clutch_lcm_types CLI11::CLI11 tomlplusplus::tomlplusplus)

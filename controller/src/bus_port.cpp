@@ -30,7 +30,10 @@ int ControllerBusPort::poll(std::chrono::nanoseconds wait, int64_t now_ns) {
     switch (tf.frame.id) {
       case proto::TcmSpeeds::kId: speeds_.on_frame(tf.frame, tf.timestamp_ns, now); break;
       case proto::EcmEngine::kId: engine_.on_frame(tf.frame, tf.timestamp_ns, now); break;
-      case proto::PlantStatus::kId: status_.on_frame(tf.frame, tf.timestamp_ns, now); break;
+      case proto::PlantStatus::kId:
+        if (status_.on_frame(tf.frame, tf.timestamp_ns, now) == proto::DecodeError::kNone)
+          done_ = status_.latest(now)->value.sequence_done != 0;
+        break;
       case proto::TcmTorqueObs::kId:
         if (obs_.on_frame(tf.frame, tf.timestamp_ns, now) == proto::DecodeError::kNone) {
           plant_time_ms_ = obs_.latest(now)->value.plant_sim_time_ms;

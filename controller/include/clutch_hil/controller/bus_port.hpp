@@ -26,6 +26,8 @@ class ControllerBusPort {
   void send_status(const ControllerOutputs& out, int strategy, int64_t learned_version);
   protocol::RxCounters counters() const;
   uint64_t unknown_frames() const { return unknown_; }
+  // The bench's PLANT_Status says the test sequence has ended.
+  bool sequence_done() const { return done_; }
 
  private:
   protocol::Transport* bus_;
@@ -36,6 +38,7 @@ class ControllerBusPort {
   double plant_time_ms_ = 0;
   uint8_t ctr_cmd_ = 0, ctr_status_ = 0;
   uint64_t unknown_ = 0;
+  bool done_ = false;
 };
 
 }  // namespace clutch_hil::controller

@@ -1,0 +1,270 @@
+// controller: the TCU process. It needs only the frames of protocol/clutch_hil.dbc, so the
+// same binary points at vcan0, at a socketcand bus or at a real transmission's can0.
+//
+//   controller [--config FILE] --can SPEC [--lcm URL] [--store FILE] [--baseline]
+//              [--listen-only] [--duration S]
+//
+// It ticks on each TCM_TorqueObs (the frame that closes a plant period), or after 20 ms
+// without one (then with stale inputs: the sequencer goes to its safe state), answers
+// with TCU_VfsCmd (echoing the plant time, which lockstep plants wait for) and sends
+// TCU_Status every 10 ms. Per tick it publishes the estimator state on LCM, per shift a
+// summary; the learned state is loaded at start and saved after every shift.
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <lcm/lcm-cpp.hpp>
+#include <toml++/toml.h>
+
+#include "clutch_hil/controller/bus_port.hpp"
+#include "clutch_hil/controller/store.hpp"
+#include "clutch_hil/estimator_state_t.hpp"
+#include "clutch_hil/protocol/transport.hpp"
+#include "clutch_hil/shift_summary_t.hpp"
+
+namespace ctl = clutch_hil::controller;
+namespace proto = clutch_hil::protocol;
+
+namespace {
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+
+// The controller's config file: every key declared here, SI numbers; unknown keys and
+// wrong types are errors naming the key.
+void load_config(const std::string& path, ctl::ControllerParams& p) {
+  toml::table root;
+  try {
+    root = toml::parse_file(path);
+  } catch (const toml::parse_error& e) {
+    throw std::runtime_error(fmt::format("{}:{}: {}", path, e.source().begin.line, e.description()));
+  }
+  struct Key {
+    const char* section;
+    const char* key;
+    double* target;
+  };
+  const Key keys[] = {
+      {"model", "k1_fill", &p.model.k1_fill},           {"model", "k2_fill", &p.model.k2_fill},
+      {"model", "k1_drain", &p.model.k1_drain},         {"model", "k2_drain", &p.model.k2_drain},
+      {"model", "f0", &p.model.f0_n},                   {"model", "x_max", &p.model.x_max_m},
+      {"model", "x_free", &p.model.x_free_m},           {"model", "k_return", &p.model.k_return_npm},
+      {"model", "k_iso", &p.model.k_iso_npm},           {"model", "area", &p.model.area_m2},
+      {"model", "region1", &p.model.region1_s},         {"model", "delay", &p.model.delay_s},
+      {"model", "region4_tau", &p.model.region4_tau_s}, {"shaper", "boost_pressure", &p.shaper.boost_pa},
+      {"shaper", "baseline_boost", &p.shaper.baseline_boost_s},
+      {"shaper", "baseline_stroke_pressure", &p.shaper.baseline_p_s_pa},
+      {"loops", "torque_phase", &p.loops.torque_phase_s}, {"loops", "inertia_phase", &p.loops.inertia_phase_s},
+      {"loops", "lock_pressure", &p.loops.lock_pa},      {"detector", "lag", &p.detector.lag_s},
+      {"schedule", "shift_speed_base", &p.shift_speed_base_mps},
+      {"schedule", "shift_speed_per_pedal", &p.shift_speed_per_pedal_mps},
+  };
+  for (const auto& [section, node] : root) {
+    const toml::table* t = node.as_table();
+    if (!t) throw std::runtime_error(fmt::format("{}: '{}' must be a [section]", path, section.str()));
+    for (const auto& [key, value] : *t) {
+      const std::string s(section.str()), k(key.str());
+      if (s == "strategy" && k == "adaptive") {
+        if (!value.is_boolean()) throw std::runtime_error(fmt::format("{}: strategy.adaptive must be true or false", path));
+        p.shaper.adaptive = *value.value<bool>();
+        continue;
+      }
+      const Key* found = nullptr;
+      for (const Key& c : keys)
+        if (s == c.section && k == c.key) found = &c;
+      if (!found) throw std::runtime_error(fmt::format("{}:{}: unknown key '{}.{}'", path, value.source().begin.line, s, k));
+      auto v = value.value<double>();
+      if (!v || !std::isfinite(*v) || *v < 0)
+        throw std::runtime_error(fmt::format("{}: {}.{} must be a non-negative number in SI units", path, s, k));
+      *found->target = *v;
+    }
+  }
+  if (p.model.x_free_m >= p.model.x_max_m) throw std::runtime_error(fmt::format("{}: model.x_free must be less than model.x_max", path));
+}
+
+void apply_learned(const ctl::LearnedState& l, ctl::ControllerParams& p, ctl::ControllerState& s) {
+  p.model.k1_fill = l.k1;
+  p.model.k2_fill = l.k2;
+  p.model.f0_n = l.f0_n;
+  s.theta1.eps_s_pa = l.eps_s_pa;
+  s.theta1.p_s_pa = l.p_s_pa;
+  s.theta1.s2_paps = l.s2_paps;
+  s.p_s_samples = l.p_s_samples_pa;
+}
+
+ctl::LearnedState learned_of(const ctl::ControllerParams& p, const ctl::ControllerState& s, int64_t shifts, int64_t version) {
+  ctl::LearnedState l;
+  l.k1 = p.model.k1_fill;
+  l.k2 = p.model.k2_fill;
+  l.f0_n = p.model.f0_n;
+  l.eps_s_pa = s.theta1.eps_s_pa;
+  l.p_s_pa = s.theta1.p_s_pa;
+  l.s2_paps = s.theta1.s2_paps;
+  l.p_s_samples_pa = s.p_s_samples;
+  l.shifts = shifts;
+  l.table_version = version;
+  return l;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"clutch-hil controller (TCU): adaptive clutch-fill control over CAN"};
+  std::string config_path, can_spec, lcm_url, store_path;
+  bool baseline = false, listen_only = false;
+  double duration_s = 0, idle_timeout_s = 0;
+  app.add_option("--config", config_path, "controller config (TOML)")->check(CLI::ExistingFile);
+  app.add_option("--can", can_spec, "CAN bus: vcan0, can0, socketcand://HOST:PORT/BUS")->required();
+  app.add_option("--lcm", lcm_url, "LCM URL for estimator state and shift summaries");
+  app.add_option("--store", store_path, "learned-state file (loaded at start, saved after each shift)");
+  app.add_flag("--baseline", baseline, "the calibrated fixed strategy instead of the adaptive one");
+  app.add_flag("--listen-only", listen_only, "never transmit (replay of a recorded bus)");
+  app.add_option("--duration", duration_s, "stop after this much plant time, s (0: when the plant says done)");
+  app.add_option("--idle-timeout", idle_timeout_s, "stop when no plant period arrives for this long, s (0: never)");
+  CLI11_PARSE(app, argc, argv);
+
+  ctl::ControllerParams params;
+  std::unique_ptr<proto::Transport> bus;
+  std::unique_ptr<lcm::LCM> lcm;
+  try {
+    if (!config_path.empty()) load_config(config_path, params);
+    if (baseline) params.shaper.adaptive = false;
+    bus = proto::open_transport(can_spec);
+    if (!lcm_url.empty()) {
+      lcm = std::make_unique<lcm::LCM>(lcm_url);
+      if (!lcm->good()) throw std::runtime_error(fmt::format("cannot open LCM at '{}'", lcm_url));
+    }
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "controller: {}\n", e.what());
+    return 1;
+  }
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+
+  ctl::ControllerState state = ctl::initial_controller_state(params, 0);
+  int64_t learned_shifts = 0, version = 0;
+  if (!store_path.empty()) {
+    const ctl::LoadResult r = ctl::load_learned_state(store_path);
+    if (r.status == ctl::LoadStatus::kOk) {
+      apply_learned(*r.state, params, state);
+      learned_shifts = r.state->shifts;
+      version = r.state->table_version;
+      fmt::print(stderr, "controller: learned state v{} from {} shifts loaded from {}\n", version, learned_shifts, store_path);
+    } else {
+      fmt::print(stderr, "controller: {}\n", r.message);
+      if (r.status != ctl::LoadStatus::kMissing) {
+        state.faults |= ctl::fault::kStoreRefused;
+        try {
+          fmt::print(stderr, "controller: the refused file is kept as {}; starting from calibration\n", ctl::preserve_refused(store_path));
+        } catch (const std::exception& e) {
+          fmt::print(stderr, "controller: {}; the learned state will not be saved\n", e.what());
+          store_path.clear();
+        }
+      }
+    }
+  }
+
+  try {
+    ctl::ControllerBusPort port(bus.get());
+    fmt::print(stderr, "controller: on {}, strategy {}{}\n", bus->describe(), params.shaper.adaptive ? "adaptive" : "calibrated baseline",
+               listen_only ? ", listen-only" : "");
+    int64_t ticks = 0, shifts = 0, aborted = 0;
+    auto last_tick = std::chrono::steady_clock::now();
+    auto last_period = last_tick;
+    bool plant_done = false, seen_plant = false;
+    while (!g_stop && !plant_done) {
+      const int periods = port.poll(std::chrono::milliseconds(5), bus->now_ns());
+      if (periods > 0) last_period = std::chrono::steady_clock::now();
+      if (idle_timeout_s > 0 && std::chrono::duration<double>(std::chrono::steady_clock::now() - last_period).count() > idle_timeout_s) {
+        fmt::print(stderr, "controller: no plant period for {} s: stopping\n", idle_timeout_s);
+        break;
+      }
+      const bool watchdog = std::chrono::steady_clock::now() - last_tick > std::chrono::milliseconds(20);
+      if (periods == 0 && !watchdog) continue;
+      last_tick = std::chrono::steady_clock::now();
+      const int64_t now = bus->now_ns();
+      const ctl::ControllerInputs in = port.inputs(now, port.plant_time_s());
+      const ctl::ControllerOutputs out = ctl::controller_step(state, in, params);
+      // Before the first plant period there is no plant time to answer: stay silent (the
+      // outputs are the safe state anyway) rather than answer with a meaningless echo.
+      seen_plant = seen_plant || periods > 0;
+      if (!listen_only && seen_plant) {
+        port.send_command(out);
+        if (ticks % 5 == 0) port.send_status(out, params.shaper.adaptive ? 0 : 1, version);
+      }
+      ++ticks;
+      if (lcm) {
+        clutch_hil::estimator_state_t e{};
+        e.utime = proto::realtime_now_ns() / 1000;
+        e.plant_time_us = static_cast<int64_t>(std::llround(in.t_s * 1e6));
+        e.shift_index = state.current.index;
+        e.shift_phase = static_cast<int8_t>(out.phase);
+        e.region = static_cast<int8_t>(out.region);
+        e.onc_cmd_pa = out.onc_pa;
+        e.ofg_cmd_pa = out.ofg_pa;
+        e.x_hat_m = state.est.x_m;
+        e.p_hat_pa = state.est.p_pa;
+        e.clutch_torque_nm = state.onc_torque_est_nm;
+        e.torque_ratio = 0;
+        e.speed_ratio = in.turbine_radps / std::max(1.0, in.output_radps);
+        auto us = [&](double t) { return t < 0 ? int64_t{-1} : static_cast<int64_t>(std::llround(t * 1e6)); };
+        e.t23_hat_us = us(state.est.t23_s);
+        e.t34_hat_us = us(state.est.t34_s);
+        e.t23_us = us(state.detector.t23_s);
+        e.t34_us = us(state.detector.t34_s);
+        e.fault_flags = out.faults;
+        lcm->publish("ESTIMATOR_STATE", &e);
+      }
+      if (state.summary_ready) {
+        const ctl::ShiftSummary& m = state.current;
+        ++shifts;
+        if (m.aborted) ++aborted;
+        // theta1: the stroke pressure learned in this shift joins the average.
+        state.theta1 = ctl::learn_stroke_pressure(state.theta1, state.p_s_samples, state.shaper, params.shaper);
+        ++learned_shifts;
+        ++version;
+        fmt::print("shift {:3d}: {} t23 model {:+.3f} / detected {:+.3f} s, t34 model {:+.3f} / detected {:+.3f} s, "
+                   "shift {:.3f} s, P_s {:.1f} kPa, dip {:.0f} N m, peak {:.0f} N m, flare {:.1f} rad/s{}\n",
+                   m.index, m.aborted ? "ABORTED" : "ok", m.t23_hat_s, m.t23_s, m.t34_hat_s, m.t34_s, m.shift_time_s,
+                   state.theta1.p_s_pa / 1e3, m.torque_dip_nm, m.torque_peak_nm, m.turbine_flare_radps,
+                   m.aborted ? " (" + m.abort_reason + ")" : "");
+        std::fflush(stdout);
+        if (lcm) {
+          clutch_hil::shift_summary_t sm{};
+          sm.utime = proto::realtime_now_ns() / 1000;
+          sm.shift_index = m.index;
+          sm.aborted = m.aborted;
+          sm.abort_reason = m.abort_reason;
+          sm.e_t23_s = (m.t23_hat_s >= 0 && m.t23_s >= 0) ? m.t23_hat_s - m.t23_s : 0;
+          sm.e_t34_s = (m.t34_hat_s >= 0 && m.t34_s >= 0) ? m.t34_hat_s - m.t34_s : 0;
+          sm.boost_time_s = m.boost_time_s;
+          sm.stroke_pressure_pa = m.stroke_pressure_pa;
+          sm.shift_time_s = m.shift_time_s;
+          sm.fill_delay_s = m.fill_delay_s;
+          sm.torque_dip_nm = m.torque_dip_nm;
+          sm.torque_peak_nm = m.torque_peak_nm;
+          sm.turbine_flare_radps = m.turbine_flare_radps;
+          sm.clutch_energy_j = m.clutch_energy_j;
+          sm.k1 = params.model.k1_fill;
+          sm.k2 = params.model.k2_fill;
+          sm.f0_n = params.model.f0_n;
+          lcm->publish("SHIFT_SUMMARY", &sm);
+        }
+        if (!store_path.empty()) ctl::save_learned_state(store_path, learned_of(params, state, learned_shifts, version));
+      }
+      if (duration_s > 0 && in.t_s >= duration_s) break;
+      plant_done = port.sequence_done();
+    }
+    const auto c = port.counters();
+    fmt::print(stderr, "controller: {} ticks, {} shifts ({} aborted); frames accepted {}, rejected {}", ticks, shifts, aborted,
+               c.accepted, c.rejected_total());
+    for (int i = 1; i < proto::kDecodeErrorCount; ++i)
+      if (c.rejected[static_cast<size_t>(i)])
+        fmt::print(stderr, " {}={}", proto::to_string(static_cast<proto::DecodeError>(i)), c.rejected[static_cast<size_t>(i)]);
+    fmt::print(stderr, "\n");
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "controller: {}\n", e.what());
+    return 1;
+  }
+  return 0;
+}

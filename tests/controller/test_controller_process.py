@@ -1,0 +1,92 @@
+"""The controller binary against the plant_rt binary over the socketcand hub, in lockstep:
+shifts complete with no frame rejected, the learned state is saved and loaded on the next
+run, a corrupt learned-state file is refused and kept aside, bad configs are refused."""
+import pathlib
+import re
+import subprocess
+import sys
+import time
+
+import lcm
+import pytest
+
+from clutch_hil import estimator_state_t, shift_summary_t
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+from conftest import BUILD  # noqa: E402
+
+PLANT = str(BUILD / "plant_rt" / "plant_rt")
+CTL = str(BUILD / "controller" / "controller")
+HUB = str(BUILD / "protocol" / "chil-proto")
+
+
+@pytest.fixture()
+def hub():
+    p = subprocess.Popen([HUB, "hub", "--port", "0"], stdout=subprocess.PIPE, text=True)
+    port = int(re.search(r":(\d+)", p.stdout.readline()).group(1))
+    yield f"socketcand://127.0.0.1:{port}/vcan0"
+    p.terminate()
+    p.wait(timeout=10)
+
+
+def hil_run(bus, tmp_path, store, shifts=2, tag="a"):
+    cfg = tmp_path / "plant.toml"
+    cfg.write_text(f"[sequence]\nrepetitions = {shifts}\n")
+    log = tmp_path / f"{tag}.lcmlog"
+    plant = subprocess.Popen([PLANT, "--config", str(cfg), "--mode", "lockstep", "--can", bus], stderr=subprocess.PIPE,
+                             text=True)
+    time.sleep(0.2)
+    ctl = subprocess.run([CTL, "--can", bus, "--store", str(store), "--lcm", f"file://{log}?mode=w",
+                          "--idle-timeout", "10"], capture_output=True, text=True, timeout=300)
+    _, perr = plant.communicate(timeout=300)
+    assert plant.returncode == 0, perr
+    assert ctl.returncode == 0, ctl.stderr
+    return ctl, perr, log
+
+
+def test_hil_lockstep_over_the_hub_and_the_learned_state_persists(hub, tmp_path):
+    store = tmp_path / "learned.json"
+    ctl, perr, log = hil_run(hub, tmp_path, store)
+    print(ctl.stdout, ctl.stderr)
+    assert "no learned state" in ctl.stderr
+    assert len(re.findall(r"^shift +\d+: ok", ctl.stdout, re.M)) == 2, ctl.stdout
+    assert "rejected 0" in ctl.stderr and "commands accepted" in perr and "rejected 0" in perr
+    events = list(lcm.EventLog(str(log), "r"))
+    sums = [shift_summary_t.decode(e.data) for e in events if e.channel == "SHIFT_SUMMARY"]
+    states = [estimator_state_t.decode(e.data) for e in events if e.channel == "ESTIMATOR_STATE"]
+    assert len(sums) == 2 and not any(s.aborted for s in sums)
+    assert {s.region for s in states} >= {1, 2, 3, 4}
+    assert store.exists()
+    # The next run starts from what the first learned.
+    ctl2, _, _ = hil_run(hub, tmp_path, store, shifts=1, tag="b")
+    assert re.search(r"learned state v2 from 2 shifts loaded", ctl2.stderr), ctl2.stderr
+
+
+def test_a_corrupt_learned_state_is_refused_and_kept_aside(hub, tmp_path):
+    store = tmp_path / "learned.json"
+    store.write_text('{"schema": "clutch-hil/learned-state", "version": 1, "crc32": "00000000", "state": {}}')
+    ctl, _, _ = hil_run(hub, tmp_path, store, shifts=1)
+    assert "fails its CRC-32 check" in ctl.stderr
+    aside = tmp_path / "learned.json.refused-1"
+    assert aside.exists() and "00000000" in aside.read_text()
+    assert "learned-state" in store.read_text() and "00000000" not in store.read_text()
+
+
+@pytest.mark.parametrize("text, message", [
+    ("[model]\nk1_fil = 1e-10\n", "unknown key 'model.k1_fil'"),
+    ("[model]\nx_free = 0.003\n", "model.x_free must be less than model.x_max"),
+    ("[model]\nk1_fill = \"fast\"\n", "model.k1_fill must be a non-negative number"),
+])
+def test_bad_controller_config_is_refused(tmp_path, text, message):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text(text)
+    r = subprocess.run([CTL, "--config", str(cfg), "--can", "socketcand://127.0.0.1:1/vcan0"], capture_output=True,
+                       text=True, timeout=30)
+    assert r.returncode == 1
+    assert message in r.stderr, r.stderr
+
+
+def test_missing_bus_is_named():
+    r = subprocess.run([CTL, "--can", "nosuchcan5"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1
+    assert "nosuchcan5" in r.stderr or "no CAN support" in r.stderr, r.stderr
