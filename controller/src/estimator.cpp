@@ -86,12 +86,18 @@ EstimatorState estimator_step(const EstimatorState& s0, double u_cmd, double oil
       }
       s.dxdt_mps = (s.x_m - x_before) / dt;
       s.reversed = s.x_m > x_before;
+      // Event times are interpolated within the tick: the adapter differentiates them
+      // with respect to the flow coefficients, and 2 ms steps would hide small changes.
+      auto crossing = [&](double level) {
+        const double frac = x_before != s.x_m ? (x_before - level) / (x_before - s.x_m) : 1.0;
+        return s0.t_s + std::clamp(frac, 0.0, 1.0) * dt;
+      };
       if (s.x_m <= 0) {
+        if (s.t23_s < 0) s.t23_s = crossing(p.x_free_m);
+        if (s.t34_s < 0) s.t34_s = crossing(0.0);
         s.x_m = 0;
         s.region = 4;
         s.p4_pa = model_pressure_pa(p, 0);  // continuous at the plates: (2.7)
-        if (s.t34_s < 0) s.t34_s = s.t_s;
-        if (s.t23_s < 0) s.t23_s = s.t_s;
         s.lpf_active = false;
         s.p_pa = s.p4_pa;
         break;
@@ -104,7 +110,7 @@ EstimatorState estimator_step(const EstimatorState& s0, double u_cmd, double oil
         break;
       }
       s.region = s.x_m <= p.x_free_m ? 3 : 2;
-      if (s.region == 3 && s.t23_s < 0) s.t23_s = s.t_s;
+      if (s.region == 3 && s.t23_s < 0) s.t23_s = crossing(p.x_free_m);
       const double target = model_pressure_pa(p, s.x_m);
       if (s.lpf_active) {
         s.p_pa += dt / p.return_lpf_tau_s * (target - s.p_pa);

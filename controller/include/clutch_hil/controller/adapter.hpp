@@ -1,0 +1,82 @@
+// Slow adapter of theta0 = {K1, K2, F0} every n shifts (thesis section 3.3):
+//   e = (e_t23, e_t34) = model times - detected times            (3.7)-(3.8)
+//   Delta e = J Delta u, J learned row by row (Kalman / RLS / LMS)  (3.14), (3.18)-(3.24)
+//   Delta u = argmin || J Delta u + e ||^2 + lambda || Delta u ||^2 within the physical
+//             bounds and a step limit: a bounded least-squares problem (3.16)/(3.26),
+//             solved by the active-set BVLS of bvls.hpp (the damping rows are the I of H).
+// u is theta0 relative to its calibration (dimensionless), so J is in seconds per unit.
+// J starts from finite differences of the model itself, re-run on the last shift's
+// command history, and is re-initialised the same way when adaptation stalls.
+// Beyond the thesis (which left F0 unidentified): in the inertia phase the clutch is in
+// Region 4, where its torque is linear in pressure, T = mu R N (P A - F0); a line
+// through (P, T) samples gives F0 = -intercept A / slope, and F0 is then held there.
+#pragma once
+#include <Eigen/Dense>
+#include <vector>
+
+#include "clutch_hil/controller/estimator.hpp"
+#include "clutch_hil/controller/jacobian.hpp"
+
+namespace clutch_hil::controller {
+
+struct AdapterParams {
+  int every_n_shifts = 1;
+  Eigen::Vector3d lo{0.25, 0.25, 0.8};   // bounds, relative to the calibration
+  Eigen::Vector3d hi{4.0, 4.0, 1.25};
+  double damping = 0.003;                // lambda
+  double max_step = 0.5;                 // per update, relative
+  double fd_step = 0.05;                 // finite-difference perturbation, relative
+  JacobianParams jacobian;
+  double converged_s = 0.001;            // |e| below this on both: nothing to do
+  int stall_updates = 3;                 // no improvement for this many: re-initialise J
+  bool line_search = true;               // check each step on the model, halve it if worse
+  bool identify_f0 = true;
+  double f0_min_r2 = 0.9;                // fit quality needed to trust the F0 line
+  int f0_min_samples = 20;
+  int f0_lag_samples = 12;               // torque-estimate lag behind the model pressure
+};
+
+struct AdapterState {
+  Eigen::Vector3d calibration{1.76e-10, 1.01e-7, 920.0};  // K1 [m^3/(s Pa)], K2 [m^3/(s Pa^0.5)], F0 [N]
+  Eigen::Vector3d u{1, 1, 1};            // theta0 / calibration
+  Eigen::Vector3d u_prev{1, 1, 1};
+  Eigen::Vector2d e_prev{0, 0};
+  bool has_prev = false;
+  bool jacobian_ready = false;
+  bool f0_identified = false;
+  JacobianState jac;
+  int updates = 0, stalled = 0, resets = 0;
+  double best_error_s = 1e9;
+  std::vector<Eigen::Vector2d> pending;  // errors since the last update (every n shifts)
+  Eigen::Vector3i active{0, 0, 0};       // bounds active in the last step
+};
+
+AdapterState initial_adapter_state(const ClutchModelParams& calibration);
+void apply_theta0(const AdapterState& a, ClutchModelParams& m);
+
+// Model t23 and t34 (s from the first command) on a command history at step dt.
+Eigen::Vector2d model_event_times(const std::vector<double>& cmd_pa, double dt, double oil_temp_c, const ClutchModelParams& m);
+Eigen::Matrix<double, 2, 3> finite_difference_jacobian(const std::vector<double>& cmd_pa, double dt, double oil_temp_c,
+                                                       const AdapterState& a, const ClutchModelParams& m, double step);
+
+struct F0Fit {
+  bool ok = false;
+  double f0_n = 0, r2 = 0;
+  int samples = 0;
+};
+// Line through Region-4 (pressure, clutch torque) samples, torque shifted back by lag.
+F0Fit identify_f0(const std::vector<double>& p_pa, const std::vector<double>& torque_nm, double area_m2, int lag_samples,
+                  int min_samples);
+
+struct ShiftEvidence {
+  Eigen::Vector2d e;                 // e_t23, e_t34, s
+  std::vector<double> cmd_pa;        // the shift's ONC commands at dt
+  double dt_s = 0.002, oil_temp_c = 80;
+  std::vector<double> r4_pressure_pa, r4_torque_nm;
+};
+
+// One shift's evidence; updates theta0 every n shifts. `m` is the controller's model,
+// whose K1, K2, F0 are rewritten with the new theta0.
+AdapterState adapter_update(const AdapterState& a, const ShiftEvidence& ev, ClutchModelParams& m, const AdapterParams& p);
+
+}  // namespace clutch_hil::controller

@@ -1,0 +1,104 @@
+// The theta0 adapter on the model's own nonlinear map: a "true" clutch is the low-order
+// model with other K1, K2; from 25 initial conditions (5 x 5 grid across the bounds, F0
+// nominal, as the thesis's section 3.3.3) the adapter must drive e = (e_t23, e_t34) to
+// zero. And F0 from Region-4 (pressure, torque) samples.
+#include "clutch_hil/controller/adapter.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+using namespace clutch_hil::controller;
+
+namespace {
+std::vector<double> baseline_commands() {
+  std::vector<double> c;
+  for (double t = 0; t < 1.2; t += 0.002) c.push_back(t < 0.1 ? 600e3 : t < 0.3 ? 140e3 + 1e5 * t : 160e3 + 9e5 * (t - 0.3));
+  return c;
+}
+
+int run_grid(JacobianMethod method, int* worst_updates) {
+  const ClutchModelParams calib;
+  ClutchModelParams truth = calib;
+  truth.k1_fill *= 1.6;
+  truth.k2_fill *= 0.7;
+  const auto cmd = baseline_commands();
+  const Eigen::Vector2d t_true = model_event_times(cmd, 0.002, 80, truth);
+  AdapterParams p;
+  p.jacobian.method = method;
+  p.identify_f0 = false;
+  int converged = 0;
+  *worst_updates = 0;
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 5; ++j) {
+      ClutchModelParams m = calib;
+      AdapterState a = initial_adapter_state(calib);
+      a.u = Eigen::Vector3d(0.3 + 0.5 * i, 0.3 + 0.5 * j, 1.0);  // 0.3 .. 2.3 of calibration
+      apply_theta0(a, m);
+      int ok_run = 0, n = 0;
+      for (n = 1; n <= 30 && ok_run < 3; ++n) {
+        ShiftEvidence ev;
+        ev.cmd_pa = cmd;
+        ev.e = model_event_times(cmd, 0.002, 80, m) - t_true;
+        ok_run = ev.e.cwiseAbs().maxCoeff() <= 0.005 ? ok_run + 1 : 0;
+        a = adapter_update(a, ev, m, p);
+      }
+      if (ok_run >= 3) {
+        ++converged;
+        *worst_updates = std::max(*worst_updates, n - 1);
+      }
+    }
+  return converged;
+}
+}  // namespace
+
+TEST(Adapter, ConvergesFromAGridOfInitialConditions) {
+  for (auto m : {JacobianMethod::kKalman, JacobianMethod::kRls, JacobianMethod::kLms}) {
+    int worst = 0;
+    const int n = run_grid(m, &worst);
+    std::printf("method %d: %d of 25 initial conditions converged (|e| <= 5 ms on 3 consecutive shifts), slowest in %d shifts\n",
+                static_cast<int>(m), n, worst);
+    if (m == JacobianMethod::kKalman) {
+      EXPECT_GE(n, 24);
+    }
+  }
+}
+
+TEST(Adapter, StaysInsideThePhysicalBounds) {
+  const ClutchModelParams calib;
+  ClutchModelParams m = calib;
+  AdapterState a = initial_adapter_state(calib);
+  AdapterParams p;
+  p.identify_f0 = false;
+  const auto cmd = baseline_commands();
+  for (int n = 0; n < 20; ++n) {
+    ShiftEvidence ev;
+    ev.cmd_pa = cmd;
+    ev.e = Eigen::Vector2d(0.5, 0.5);  // an absurd error: the model far too slow, always
+    a = adapter_update(a, ev, m, p);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_GE(a.u[i], p.lo[i] - 1e-12);
+      EXPECT_LE(a.u[i], p.hi[i] + 1e-12);
+    }
+  }
+}
+
+TEST(Adapter, IdentifiesF0FromRegion4Samples) {
+  // T = mu R N (P A - F0) with the torque lagging the pressure by 12 samples, plus noise.
+  const double mu_rn = 0.12 * 0.075 * 6, area = 0.008, f0 = 980;
+  std::vector<double> p, t;
+  uint32_t seed = 1;
+  auto noise = [&] {
+    seed = seed * 1664525u + 1013904223u;
+    return (static_cast<double>(seed >> 8) / 16777216.0 - 0.5) * 6.0;
+  };
+  for (int i = 0; i < 200; ++i) p.push_back(250e3 + 2e3 * i);
+  for (int i = 0; i < 200; ++i) {
+    const double pl = p[static_cast<size_t>(std::max(0, i - 12))];
+    t.push_back(mu_rn * (pl * area - f0) + noise());
+  }
+  const F0Fit f = identify_f0(p, t, area, 12, 20);
+  ASSERT_TRUE(f.ok);
+  EXPECT_NEAR(f.f0_n, f0, 0.02 * f0);
+  EXPECT_GT(f.r2, 0.99);
+}
