@@ -1,6 +1,8 @@
 #include "closed_loop.hpp"
 
 #include <cmath>
+#include <memory>
+#include <optional>
 
 #include "clutch_hil/controller/bus_port.hpp"
 #include "clutch_hil/plant/process.hpp"
@@ -53,6 +55,24 @@ ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg) {
   res.plant_rx = plant_port.command_counters();
   res.sim_s = sim.time_s();
   return res;
+}
+
+std::function<void(const ShiftRecord&, controller::ControllerState&, controller::ControllerParams&)> learning_hook(
+    controller::AdapterParams params, std::vector<controller::AdapterState>* log, bool adapt_theta0) {
+  auto state = std::make_shared<std::optional<controller::AdapterState>>();
+  return [=](const ShiftRecord& rec, controller::ControllerState& cs, controller::ControllerParams& cp) {
+    cs.theta1 = controller::learn_stroke_pressure(cs.theta1, cs.p_s_samples, cs.shaper, cp.shaper);
+    if (!adapt_theta0 || rec.summary.aborted || rec.summary.t23_s < 0 || rec.summary.t34_s < 0) return;
+    if (!*state) *state = controller::initial_adapter_state(cp.model);
+    controller::ShiftEvidence ev;
+    ev.e = Eigen::Vector2d(rec.e_t23_s, rec.e_t34_s);
+    ev.cmd_pa = rec.summary.onc_cmd_pa;
+    ev.dt_s = cp.dt_s;
+    ev.r4_pressure_pa = rec.summary.r4_pressure_pa;
+    ev.r4_torque_nm = rec.summary.r4_torque_nm;
+    **state = controller::adapter_update(**state, ev, cp.model, params);
+    if (log) log->push_back(**state);
+  };
 }
 
 }  // namespace clutch_hil::harness

@@ -7,6 +7,7 @@
 #include <functional>
 #include <vector>
 
+#include "clutch_hil/controller/adapter.hpp"
 #include "clutch_hil/controller/shift_controller.hpp"
 #include "clutch_hil/plant/sim.hpp"
 #include "clutch_hil/protocol/receiver.hpp"
@@ -38,5 +39,11 @@ struct ClosedLoopResult {
 };
 
 ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg);
+
+// The learning the controller binary does after each shift: theta1 (stroke pressure) and,
+// every n shifts, theta0 (K1, K2, F0) through the adapter. The adapter state lives in
+// the returned hook; `log` (if given) receives it after each update.
+std::function<void(const ShiftRecord&, controller::ControllerState&, controller::ControllerParams&)> learning_hook(
+    controller::AdapterParams params, std::vector<controller::AdapterState>* log = nullptr, bool adapt_theta0 = true);
 
 }  // namespace clutch_hil::harness

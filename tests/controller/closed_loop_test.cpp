@@ -41,3 +41,20 @@ TEST(ClosedLoop, AdaptiveControllerShiftsTheNominalPlant) {
     EXPECT_GE(s.truth.lockup_s, 0);
   }
 }
+
+TEST(ClosedLoop, AdaptationOnAnOffNominalPlant) {
+  harness::ClosedLoopConfig cfg;
+  cfg.plant.sequence.repetitions = 20;
+  cfg.plant.onc.x_max_m *= 1.1;  // section 3.3.3's +10 % x_max
+  std::vector<controller::AdapterState> log;
+  cfg.after_shift = harness::learning_hook(controller::AdapterParams{}, &log);
+  const auto r = harness::run_closed_loop(cfg);
+  print(r);
+  for (size_t i = 0; i < log.size(); ++i)
+    std::printf("update %zu: K1 x%.3f K2 x%.3f F0 x%.3f (F0 identified: %d)\n", i, log[i].u[0], log[i].u[1], log[i].u[2],
+                static_cast<int>(log[i].f0_identified));
+  EXPECT_EQ(r.rejected_frames, 0u);
+  int aborted = 0;
+  for (const auto& s : r.shifts) aborted += s.summary.aborted;
+  EXPECT_EQ(aborted, 0);
+}
