@@ -28,3 +28,14 @@ def run(cmd, **kw):
     if r.returncode != 0:
         pytest.fail(f"{cmd} exited {r.returncode}\nstdout:\n{r.stdout}\nstderr:\n{r.stderr}")
     return r
+
+
+@pytest.fixture()
+def hub():
+    """A socketcand hub (chil-proto hub) on a free loopback port; yields its bus URL."""
+    import re
+    p = subprocess.Popen([str(BUILD / "protocol" / "chil-proto"), "hub", "--port", "0"], stdout=subprocess.PIPE, text=True)
+    port = int(re.search(r":(\d+)", p.stdout.readline()).group(1))
+    yield f"socketcand://127.0.0.1:{port}/vcan0"
+    p.terminate()
+    p.wait(timeout=10)

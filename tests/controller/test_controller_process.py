@@ -17,16 +17,6 @@ from conftest import BUILD  # noqa: E402
 
 PLANT = str(BUILD / "plant_rt" / "plant_rt")
 CTL = str(BUILD / "controller" / "controller")
-HUB = str(BUILD / "protocol" / "chil-proto")
-
-
-@pytest.fixture()
-def hub():
-    p = subprocess.Popen([HUB, "hub", "--port", "0"], stdout=subprocess.PIPE, text=True)
-    port = int(re.search(r":(\d+)", p.stdout.readline()).group(1))
-    yield f"socketcand://127.0.0.1:{port}/vcan0"
-    p.terminate()
-    p.wait(timeout=10)
 
 
 def hil_run(bus, tmp_path, store, shifts=2, tag="a"):

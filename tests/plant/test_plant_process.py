@@ -17,7 +17,6 @@ from conftest import BUILD, SOURCE  # noqa: E402
 
 PLANT = str(BUILD / "plant_rt" / "plant_rt")
 TCU = str(BUILD / "plant_rt" / "profile_tcu")
-HUB = str(BUILD / "protocol" / "chil-proto")
 BASELINE = str(SOURCE / "plant_rt" / "profiles" / "baseline.csv")
 
 
@@ -71,15 +70,6 @@ def test_open_loop_run_writes_truth_with_the_shift_events(tmp_path):
     assert any(t.t23_us > 0 for t in truth) and any(t.t34_us > 0 for t in truth)
     assert max(t.onc_chamber_pa for t in truth) > 0.9e6
     assert {0, 1} <= {t.sequence_index for t in truth} <= {0, 1, 2}  # 2: the sequence is done
-
-
-@pytest.fixture()
-def hub():
-    p = subprocess.Popen([HUB, "hub", "--port", "0"], stdout=subprocess.PIPE, text=True)
-    port = int(re.search(r":(\d+)", p.stdout.readline()).group(1))
-    yield f"socketcand://127.0.0.1:{port}/vcan0"
-    p.terminate()
-    p.wait(timeout=10)
 
 
 def lockstep_run(bus, tmp_path, tag, seed, extra=()):
