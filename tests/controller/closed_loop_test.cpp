@@ -58,3 +58,19 @@ TEST(ClosedLoop, AdaptationOnAnOffNominalPlant) {
   for (const auto& s : r.shifts) aborted += s.summary.aborted;
   EXPECT_EQ(aborted, 0);
 }
+
+TEST(ClosedLoop, CalibratedBaselineStrategyAlsoShifts) {
+  // The production strategy of section 3.2 (boost time and stroke pressure constants,
+  // closed loop only from the torque feedback on): every result is compared with it.
+  harness::ClosedLoopConfig cfg;
+  cfg.plant.sequence.repetitions = 4;
+  cfg.controller.shaper.adaptive = false;
+  const auto r = harness::run_closed_loop(cfg);
+  print(r);
+  ASSERT_EQ(r.shifts.size(), 4u);
+  EXPECT_EQ(r.rejected_frames, 0u);
+  for (const auto& s : r.shifts) {
+    EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+    EXPECT_NEAR(s.summary.boost_time_s, cfg.controller.shaper.baseline_boost_s, 0.004);
+  }
+}
