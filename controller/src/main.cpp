@@ -18,6 +18,8 @@
 #include <lcm/lcm-cpp.hpp>
 #include <toml++/toml.h>
 
+#include "clutch_hil/adaptation_record_t.hpp"
+#include "clutch_hil/controller/adapter.hpp"
 #include "clutch_hil/controller/bus_port.hpp"
 #include "clutch_hil/controller/store.hpp"
 #include "clutch_hil/estimator_state_t.hpp"
@@ -83,18 +85,27 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
   if (p.model.x_free_m >= p.model.x_max_m) throw std::runtime_error(fmt::format("{}: model.x_free must be less than model.x_max", path));
 }
 
-void apply_learned(const ctl::LearnedState& l, ctl::ControllerParams& p, ctl::ControllerState& s) {
-  p.model.k1_fill = l.k1;
-  p.model.k2_fill = l.k2;
-  p.model.f0_n = l.f0_n;
+void apply_learned(const ctl::LearnedState& l, ctl::ControllerParams& p, ctl::ControllerState& s, ctl::AdapterState& a) {
+  a.u = Eigen::Vector3d(l.k1 / a.calibration[0], l.k2 / a.calibration[1], l.f0_n / a.calibration[2]);
+  if (l.jacobian.cwiseAbs().maxCoeff() > 0) {
+    a.jac.j = l.jacobian;
+    a.jac.p[0] = l.covariance[0];
+    a.jac.p[1] = l.covariance[1];
+    a.jacobian_ready = true;
+  }
+  ctl::apply_theta0(a, p.model);
   s.theta1.eps_s_pa = l.eps_s_pa;
   s.theta1.p_s_pa = l.p_s_pa;
   s.theta1.s2_paps = l.s2_paps;
   s.p_s_samples = l.p_s_samples_pa;
 }
 
-ctl::LearnedState learned_of(const ctl::ControllerParams& p, const ctl::ControllerState& s, int64_t shifts, int64_t version) {
+ctl::LearnedState learned_of(const ctl::ControllerParams& p, const ctl::ControllerState& s, const ctl::AdapterState& a,
+                             int64_t shifts, int64_t version) {
   ctl::LearnedState l;
+  l.jacobian = a.jac.j;
+  l.covariance[0] = a.jac.p[0];
+  l.covariance[1] = a.jac.p[1];
   l.k1 = p.model.k1_fill;
   l.k2 = p.model.k2_fill;
   l.f0_n = p.model.f0_n;
@@ -111,7 +122,9 @@ ctl::LearnedState learned_of(const ctl::ControllerParams& p, const ctl::Controll
 int main(int argc, char** argv) {
   CLI::App app{"clutch-hil controller (TCU): adaptive clutch-fill control over CAN"};
   std::string config_path, can_spec, lcm_url, store_path;
-  bool baseline = false, listen_only = false;
+  bool baseline = false, listen_only = false, no_adapt = false;
+  int adapt_every = 1;
+  std::string jacobian_method = "kalman";
   double duration_s = 0, idle_timeout_s = 0;
   app.add_option("--config", config_path, "controller config (TOML)")->check(CLI::ExistingFile);
   app.add_option("--can", can_spec, "CAN bus: vcan0, can0, socketcand://HOST:PORT/BUS")->required();
@@ -119,6 +132,9 @@ int main(int argc, char** argv) {
   app.add_option("--store", store_path, "learned-state file (loaded at start, saved after each shift)");
   app.add_flag("--baseline", baseline, "the calibrated fixed strategy instead of the adaptive one");
   app.add_flag("--listen-only", listen_only, "never transmit (replay of a recorded bus)");
+  app.add_flag("--no-adapt", no_adapt, "keep theta0 (K1, K2, F0) fixed; theta1 still learns");
+  app.add_option("--adapt-every", adapt_every, "update theta0 every N shifts")->check(CLI::PositiveNumber);
+  app.add_option("--jacobian", jacobian_method, "Jacobian learner")->check(CLI::IsMember({"kalman", "rls", "lms"}));
   app.add_option("--duration", duration_s, "stop after this much plant time, s (0: when the plant says done)");
   app.add_option("--idle-timeout", idle_timeout_s, "stop when no plant period arrives for this long, s (0: never)");
   CLI11_PARSE(app, argc, argv);
@@ -142,11 +158,17 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, on_signal);
 
   ctl::ControllerState state = ctl::initial_controller_state(params, 0);
+  ctl::AdapterParams adapt;
+  adapt.every_n_shifts = adapt_every;
+  adapt.jacobian.method = jacobian_method == "rls" ? ctl::JacobianMethod::kRls
+                          : jacobian_method == "lms" ? ctl::JacobianMethod::kLms
+                                                     : ctl::JacobianMethod::kKalman;
+  ctl::AdapterState adapter = ctl::initial_adapter_state(params.model);
   int64_t learned_shifts = 0, version = 0;
   if (!store_path.empty()) {
     const ctl::LoadResult r = ctl::load_learned_state(store_path);
     if (r.status == ctl::LoadStatus::kOk) {
-      apply_learned(*r.state, params, state);
+      apply_learned(*r.state, params, state, adapter);
       learned_shifts = r.state->shifts;
       version = r.state->table_version;
       fmt::print(stderr, "controller: learned state v{} from {} shifts loaded from {}\n", version, learned_shifts, store_path);
@@ -205,7 +227,7 @@ int main(int argc, char** argv) {
         e.x_hat_m = state.est.x_m;
         e.p_hat_pa = state.est.p_pa;
         e.clutch_torque_nm = state.onc_torque_est_nm;
-        e.torque_ratio = 0;
+        e.torque_ratio = in.observer_torque_nm / std::max(1.0, params.driveline.ratio_1 * state.turbine_torque_est_nm);
         e.speed_ratio = in.turbine_radps / std::max(1.0, in.output_radps);
         auto us = [&](double t) { return t < 0 ? int64_t{-1} : static_cast<int64_t>(std::llround(t * 1e6)); };
         e.t23_hat_us = us(state.est.t23_s);
@@ -223,11 +245,41 @@ int main(int argc, char** argv) {
         state.theta1 = ctl::learn_stroke_pressure(state.theta1, state.p_s_samples, state.shaper, params.shaper);
         ++learned_shifts;
         ++version;
+        // theta0 every n shifts, from shifts where both times were detected.
+        if (!no_adapt && params.shaper.adaptive && !m.aborted && m.t23_s >= 0 && m.t34_s >= 0 && m.t23_hat_s >= 0 && m.t34_hat_s >= 0) {
+          ctl::ShiftEvidence ev;
+          ev.e = Eigen::Vector2d(m.t23_hat_s - m.t23_s, m.t34_hat_s - m.t34_s);
+          ev.cmd_pa = m.onc_cmd_pa;
+          ev.dt_s = params.dt_s;
+          ev.oil_temp_c = in.oil_temp_c;
+          ev.r4_pressure_pa = m.r4_pressure_pa;
+          ev.r4_torque_nm = m.r4_torque_nm;
+          const ctl::AdapterState before = adapter;
+          adapter = ctl::adapter_update(adapter, ev, params.model, adapt);
+          if (lcm && adapter.updates != before.updates) {
+            clutch_hil::adaptation_record_t rec{};
+            rec.utime = proto::realtime_now_ns() / 1000;
+            rec.update_index = adapter.updates;
+            rec.shift_index = m.index;
+            rec.e[0] = ev.e[0];
+            rec.e[1] = ev.e[1];
+            for (int i = 0; i < 3; ++i) {
+              rec.theta_before[i] = before.u[i] * before.calibration[i];
+              rec.theta_after[i] = adapter.u[i] * adapter.calibration[i];
+              rec.active_bounds[i] = static_cast<int8_t>(adapter.active[i]);
+              for (int r = 0; r < 2; ++r) rec.jacobian[r][i] = adapter.jac.j(r, i);
+            }
+            rec.method = jacobian_method;
+            rec.jacobian_reset = adapter.resets != before.resets;
+            lcm->publish("ADAPTATION", &rec);
+          }
+        }
         fmt::print("shift {:3d}: {} t23 model {:+.3f} / detected {:+.3f} s, t34 model {:+.3f} / detected {:+.3f} s, "
-                   "shift {:.3f} s, P_s {:.1f} kPa, dip {:.0f} N m, peak {:.0f} N m, flare {:.1f} rad/s{}\n",
+                   "shift {:.3f} s, P_s {:.1f} kPa, K1 {:.3g}, K2 {:.3g}, F0 {:.0f} N, dip {:.0f} N m, peak {:.0f} N m, "
+                   "flare {:.1f} rad/s{}\n",
                    m.index, m.aborted ? "ABORTED" : "ok", m.t23_hat_s, m.t23_s, m.t34_hat_s, m.t34_s, m.shift_time_s,
-                   state.theta1.p_s_pa / 1e3, m.torque_dip_nm, m.torque_peak_nm, m.turbine_flare_radps,
-                   m.aborted ? " (" + m.abort_reason + ")" : "");
+                   state.theta1.p_s_pa / 1e3, params.model.k1_fill, params.model.k2_fill, params.model.f0_n,
+                   m.torque_dip_nm, m.torque_peak_nm, m.turbine_flare_radps, m.aborted ? " (" + m.abort_reason + ")" : "");
         std::fflush(stdout);
         if (lcm) {
           clutch_hil::shift_summary_t sm{};
@@ -250,7 +302,7 @@ int main(int argc, char** argv) {
           sm.f0_n = params.model.f0_n;
           lcm->publish("SHIFT_SUMMARY", &sm);
         }
-        if (!store_path.empty()) ctl::save_learned_state(store_path, learned_of(params, state, learned_shifts, version));
+        if (!store_path.empty()) ctl::save_learned_state(store_path, learned_of(params, state, adapter, learned_shifts, version));
       }
       if (duration_s > 0 && in.t_s >= duration_s) break;
       plant_done = port.sequence_done();

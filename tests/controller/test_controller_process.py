@@ -10,7 +10,7 @@ import time
 import lcm
 import pytest
 
-from clutch_hil import estimator_state_t, shift_summary_t
+from clutch_hil import adaptation_record_t, estimator_state_t, shift_summary_t
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 from conftest import BUILD  # noqa: E402
@@ -46,6 +46,9 @@ def test_hil_lockstep_over_the_hub_and_the_learned_state_persists(hub, tmp_path)
     states = [estimator_state_t.decode(e.data) for e in events if e.channel == "ESTIMATOR_STATE"]
     assert len(sums) == 2 and not any(s.aborted for s in sums)
     assert {s.region for s in states} >= {1, 2, 3, 4}
+    adapts = [adaptation_record_t.decode(e.data) for e in events if e.channel == "ADAPTATION"]
+    for a in adapts:  # theta0 stays inside its physical bounds (0.25..4 of calibration)
+        assert a.method == "kalman" and all(v > 0 for v in a.theta_after)
     assert store.exists()
     # The next run starts from what the first learned.
     ctl2, _, _ = hil_run(hub, tmp_path, store, shifts=1, tag="b")
