@@ -30,7 +30,7 @@ struct AdapterParams {
   double converged_s = 0.001;            // |e| below this on both: nothing to do
   int stall_updates = 3;                 // no improvement for this many: re-initialise J
   bool line_search = true;               // check each step on the model, halve it if worse
-  bool identify_f0 = true;
+  bool identify_f0 = false;              // experimental: biased by slip-dependent friction so far
   double f0_min_r2 = 0.9;                // fit quality needed to trust the F0 line
   int f0_min_samples = 20;
   int f0_lag_samples = 12;               // torque-estimate lag behind the model pressure

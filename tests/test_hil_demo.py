@@ -1,0 +1,33 @@
+"""The README's main command, end to end on a short run: scripts/hil demo brings up a bus,
+runs the real plant_rt and controller, and writes a run folder with the logs, the learned
+state and a report made from the logs alone; a second run gets a folder of its own."""
+import os
+import pathlib
+import subprocess
+import sys
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from conftest import BUILD, SOURCE  # noqa: E402
+
+
+def test_hil_demo_writes_a_run_folder_with_a_report(tmp_path):
+    out = tmp_path / "run"
+    cmd = [str(SOURCE / "scripts" / "hil"), "demo", "--shifts", "2", "--lockstep", "--out", str(out), "--build-dir", str(BUILD)]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=SOURCE)
+    print(r.stdout[-3000:], r.stderr[-2000:])
+    assert r.returncode == 0
+    assert "hil: bus" in r.stdout
+    assert r.stdout.count(": ok t23 model") == 2
+    for f in ["plant.lcmlog", "controller.lcmlog", "candump.log", "learned.json", "plant_effective.toml", "report.md",
+              "shift_first.png", "learning.png"]:
+        assert (out / f).exists(), f
+    report = (out / "report.md").read_text()
+    assert "| shift |" in report and "## Bus" in report and "0x111" in report
+    # The bus log is can-utils text that the project's decoder reads without a rejection.
+    dec = subprocess.run([str(BUILD / "protocol" / "chil-proto"), "decode", str(out / "candump.log")], capture_output=True,
+                         text=True, timeout=120)
+    assert dec.returncode == 0 and '"status":"ok"' in dec.stdout and '"status":"bad' not in dec.stdout
+    # Twice: a new folder, nothing overwritten.
+    r2 = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=SOURCE)
+    assert r2.returncode == 0
+    assert (tmp_path / "run-1" / "report.md").exists()
