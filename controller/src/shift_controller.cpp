@@ -56,9 +56,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
   const double dt = p.dt_s;
   s.summary_ready = false;
   // Accelerations from the speeds for the inertia terms of the torque estimate: a filtered
-  // derivative (40 ms), since the edge-timed speeds are noisy tick to tick. The engine's
-  // J_e a_e term is left out: its speed arrives only every 10 ms and barely moves in the
-  // torque phase.
+  // derivative (40 ms), since the edge-timed speeds are noisy tick to tick.
   if (in.speeds_fresh) {
     auto filt = [&](double& a, double& prev, double w) {
       if (prev != 0) a += dt / 0.040 * ((w - prev) / dt - a);

@@ -26,7 +26,6 @@ struct ShiftRun {
   double flare_radps = 0;         // turbine above its 1st-gear speed
   double shift_time_s = -1;       // start to ONC lock-up
   double fill_time_s = -1;        // start to t23
-  double max_torque_rate_nmps = 0;// steepest output-torque rise before lock-up
   double disturbance_nm = 0;      // largest departure of output torque from its pre-shift value before the OFG release
   double capacity_50nm_s = -1;    // when the ONC first carries 50 N m of capacity
   double capacity_rate_nmps = 0;  // ONC capacity growth over the 40 ms after it reaches 10 N m
@@ -61,12 +60,9 @@ inline ShiftRun run_shift(PlantParams p, const Profile& profile, double after_lo
   const double lock = r.truth.lockup_s < 0 ? 1e9 : r.truth.lockup_s - r.truth.start_s;
   r.base_torque_nm = r.samples.front().shaft_nm;
   const double r1 = p.driveline.ratio_1;
-  for (size_t i = 0; i < r.samples.size(); ++i) {
-    const Sample& s = r.samples[i];
+  for (const Sample& s : r.samples) {
     if (s.t_s <= lock + 0.05) r.peak_torque_nm = std::max(r.peak_torque_nm, s.shaft_nm);
     r.flare_radps = std::max(r.flare_radps, s.turbine_radps - r1 * s.output_radps);
-    if (i >= 5 && s.t_s <= lock)
-      r.max_torque_rate_nmps = std::max(r.max_torque_rate_nmps, (s.shaft_nm - r.samples[i - 5].shaft_nm) / (s.t_s - r.samples[i - 5].t_s));
   }
   double t10 = -1, c10 = 0;
   for (const Sample& s : r.samples) {

@@ -25,7 +25,7 @@ namespace clutch_hil::controller {
 
 struct DrivelineCalibration {
   double ratio_1 = 4.0, ratio_2 = 2.3;
-  double engine_inertia_kgm2 = 0.20, turbine_inertia_kgm2 = 0.06, output_inertia_kgm2 = 0.05;
+  double turbine_inertia_kgm2 = 0.06, output_inertia_kgm2 = 0.05;
   double tc_stall_torque_ratio = 2.0, tc_coupling_sr = 0.88;
   double tc_capacity_nms2 = 3.6e-3;
 };

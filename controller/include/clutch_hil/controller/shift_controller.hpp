@@ -92,8 +92,8 @@ struct ControllerState {
   Theta1 theta1;
   std::vector<double> p_s_samples;
   double onc_cmd_pa = 0, ofg_cmd_pa = 0;
-  double prev_turbine = 0, prev_output = 0, prev_engine = 0;
-  double a_t = 0, a_o = 0, a_e = 0;     // filtered accelerations, rad/s^2
+  double prev_turbine = 0, prev_output = 0;
+  double a_t = 0, a_o = 0;              // filtered accelerations, rad/s^2
   double onc_torque_est_nm = 0;          // tared: zero while the clutch surely has no capacity
   int tare_n = 0;                        // offset of the torque estimate (engine-torque bias,
   double tare_nm = 0;                    // converter maps, observer), tracked before t23
