@@ -81,6 +81,35 @@ def plot_shift(truth, est, window, title, path):
     return True
 
 
+def write_csv(path, msgs):
+    """Every field of every message, one row each (arrays flattened), for spreadsheets."""
+    import csv
+    if not msgs:
+        return
+    fields = list(msgs[0].__slots__)
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        header = []
+        for k in fields:
+            v = getattr(msgs[0], k)
+            if isinstance(v, (list, tuple)) and v and isinstance(v[0], (list, tuple)):
+                header += [f"{k}[{i}][{j}]" for i in range(len(v)) for j in range(len(v[0]))]
+            elif isinstance(v, (list, tuple)):
+                header += [f"{k}[{i}]" for i in range(len(v))]
+            else:
+                header.append(k)
+        w.writerow(header)
+        for m in msgs:
+            row = []
+            for k in fields:
+                v = getattr(m, k)
+                if isinstance(v, (list, tuple)):
+                    row += [x for r in v for x in r] if v and isinstance(v[0], (list, tuple)) else list(v)
+                else:
+                    row.append(v)
+            w.writerow(row)
+
+
 def main():
     if len(sys.argv) != 2 or not os.path.isdir(sys.argv[1]):
         sys.exit("usage: hil_report.py RUN_DIR")
@@ -160,6 +189,11 @@ def main():
         lines += ["", f"Plant timing ({t.mode}): late ticks {sum(x.late_ticks for x in timing)} of {sum(x.ticks for x in timing)}; "
                   f"last window wake-up jitter p50 {t.wakeup_jitter_p50_s * 1e6:.0f} us, p99 {t.wakeup_jitter_p99_s * 1e6:.0f} us; "
                   f"compute p99 {t.compute_p99_s * 1e6:.0f} us"]
+    for name, msgs in (("plant_truth.csv", truth), ("estimator_state.csv", est), ("shift_summary.csv", sums),
+                       ("adaptation.csv", ctl["ADAPTATION"]), ("plant_timing.csv", plant["PLANT_TIMING"])):
+        write_csv(os.path.join(run, name), msgs)
+    lines += ["", "CSV exports of every trace: plant_truth.csv, estimator_state.csv, shift_summary.csv, "
+              "adaptation.csv, plant_timing.csv."]
     with open(os.path.join(run, "report.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
 

@@ -19,8 +19,10 @@ def test_hil_demo_writes_a_run_folder_with_a_report(tmp_path):
     assert "hil: bus" in r.stdout
     assert r.stdout.count(": ok t23 model") == 2
     for f in ["plant.lcmlog", "controller.lcmlog", "candump.log", "learned.json", "plant_effective.toml", "report.md",
-              "shift_first.png", "learning.png"]:
+              "shift_first.png", "learning.png", "plant_truth.csv", "estimator_state.csv", "shift_summary.csv"]:
         assert (out / f).exists(), f
+    header = (out / "plant_truth.csv").read_text().splitlines()[0]
+    assert header.startswith("utime,sim_time_us,") and "onc_chamber_pa" in header
     report = (out / "report.md").read_text()
     assert "| shift |" in report and "## Bus" in report and "0x111" in report
     # The bus log is can-utils text that the project's decoder reads without a rejection.
