@@ -4,7 +4,8 @@
 // fills, pressure steps held then released, as on a test rig: baseline shifts alone barely
 // fill at high pressure drop and never drain, so they cannot identify those flows), then
 // the pressure RMSE excluding Region 1 is reported on those and on the off-nominal
-// profiles at 25 % (testing). Thesis: 0.82 psi
+// profiles at 25 % (testing), beside the system-identification model (2.1)-(2.3) fitted on
+// the same baseline shifts. Thesis: 0.82 psi
 // (10 %), 2.32 psi (60 %), 3.60 psi (25 %, over-boost + under-stroke); we must do at least
 // as well. Fitting uses NLopt (Nelder-Mead on the logarithms of the coefficients).
 #include <gtest/gtest.h>
@@ -18,6 +19,7 @@
 #include "clutch_hil/controller/estimator.hpp"
 #include "clutch_hil/plant/sim.hpp"
 #include "clutch_hil/plant/thesis_profiles.hpp"
+#include "sysid_model.hpp"
 
 using namespace clutch_hil;
 using controller::ClutchModelParams;
@@ -88,6 +90,35 @@ double rmse_psi(const Recording& r, const ClutchModelParams& m) {
 
 // Fitted: K1, K2 for filling and for draining (the thesis's two pairs), the Region-1
 // time, and the Region-4 delay and lag (2.11).
+double sysid_rmse_psi(const Recording& r, const sysid::SysIdParams& p) {
+  const std::vector<double> y = sysid::response(r.cmd_pa, 0.002, p);
+  double se = 0;
+  int n = 0;
+  for (size_t i = 0; i < y.size(); ++i) {
+    if (r.truth_region[i] < 2) continue;
+    const double d = y[i] - r.truth_pa[i];
+    se += d * d;
+    ++n;
+  }
+  return n ? std::sqrt(se / n) / kPsi : 1e9;
+}
+
+sysid::SysIdParams sysid_with(const std::vector<double>& x) {
+  sysid::SysIdParams p;
+  p.kp1 = x[0];
+  p.tp1 = x[1];
+  p.tp2 = x[2];
+  p.td1 = x[3];
+  p.kp2 = x[4];
+  p.tp3 = x[5];
+  p.td2 = x[6];
+  p.kp3 = x[7];
+  p.tp4 = x[8];
+  p.t23_s = x[9];
+  p.t34_s = x[10];
+  return p;
+}
+
 ClutchModelParams with(const std::vector<double>& x) {
   ClutchModelParams m;
   m.k1_fill = std::exp(x[0]);
@@ -144,16 +175,49 @@ TEST(ModelValidation, FittedOnNominalShiftsMatchesTheThesisOrBetter) {
   std::printf("fitted: K1 fill %.3g m3/(s Pa), K2 fill %.3g m3/(s Pa^0.5), K1 drain %.3g, K2 drain %.3g, Region 1 %.1f ms, "
               "T_d %.1f ms, T_p %.1f ms\n", fitted.k1_fill, fitted.k2_fill, fitted.k1_drain, fitted.k2_drain,
               fitted.region1_s * 1e3, fitted.delay_s * 1e3, fitted.region4_tau_s * 1e3);
-  std::printf("%-32s %12s %12s\n", "shift (pressure RMSE, no R1)", "this bench", "thesis");
-  std::map<std::string, double> got;
+  // The system-identification model of section 2.3, fitted on the baseline shifts of the
+  // training data (its fixed switching times cannot follow the calibration fills, and
+  // letting them pull the fit would be unfair to it).
+  const std::vector<Recording> train_shifts(train.begin(), train.begin() + 6);
+  Ctx sctx{&train_shifts};
+  std::vector<double> xs{0.2, 0.02, 5.0, 0.03, 0.5, 0.02, 0.005, 1.0, 0.01, 0.15, 0.38};
+  nlopt::opt sopt(nlopt::LN_NELDERMEAD, 11);
+  sopt.set_lower_bounds({0.0, 0.001, 0.05, 0.0, 0.0, 0.001, 0.0, 0.2, 0.001, 0.02, 0.05});
+  sopt.set_upper_bounds({2.0, 0.5, 1000.0, 0.1, 50.0, 0.5, 0.05, 2.0, 0.2, 0.6, 1.0});
+  sopt.set_initial_step({0.1, 0.01, 2.0, 0.01, 0.3, 0.01, 0.002, 0.1, 0.005, 0.02, 0.03});
+  sopt.set_xtol_rel(1e-4);
+  sopt.set_maxeval(4000);
+  sopt.set_min_objective(
+      [](const std::vector<double>& v, std::vector<double>&, void* data) {
+        const auto* c = static_cast<Ctx*>(data);
+        double sum = 0;
+        for (const auto& r : *c->runs) sum += std::pow(sysid_rmse_psi(r, sysid_with(v)), 2);
+        return sum / static_cast<double>(c->runs->size());
+      },
+      &sctx);
+  double sbest = 0;
+  sopt.optimize(xs, sbest);
+  const sysid::SysIdParams sysid = sysid_with(xs);
+
+  std::printf("%-32s %12s %14s %10s\n", "shift (pressure RMSE, no R1)", "this model", "sys-id model", "thesis");
+  std::map<std::string, double> got, got_sysid;
+  double off_model = 0, off_sysid = 0;
   for (const auto* set : {&train, &test})
     for (const auto& r : *set) {
       got[r.name] = rmse_psi(r, fitted);
+      got_sysid[r.name] = sysid_rmse_psi(r, sysid);
+      if (set == &test) {
+        off_model += got[r.name] / static_cast<double>(test.size());
+        off_sysid += got_sysid[r.name] / static_cast<double>(test.size());
+      }
       const char* thesis = r.name == "baseline 10 %" ? "0.82 psi" : r.name == "baseline 60 %" ? "2.32 psi"
                            : r.name == "over_boost_under_stroke 25 %" ? "3.60 psi" : "";
-      std::printf("%-32s %8.2f psi %12s\n", r.name.c_str(), got[r.name], thesis);
+      std::printf("%-32s %8.2f psi %10.2f psi %10s\n", r.name.c_str(), got[r.name], got_sysid[r.name], thesis);
     }
+  std::printf("off-nominal mean: this model %.2f psi, system-identification model %.2f psi\n", off_model, off_sysid);
   EXPECT_LE(got["baseline 10 %"], 0.82);
   EXPECT_LE(got["baseline 60 %"], 2.32);
   EXPECT_LE(got["over_boost_under_stroke 25 %"], 3.60);
+  // The thesis's claim: the system-identification model is much more sensitive off-nominal.
+  EXPECT_LT(2.0 * off_model, off_sysid);
 }
