@@ -74,3 +74,30 @@ TEST(ClosedLoop, CalibratedBaselineStrategyAlsoShifts) {
     EXPECT_NEAR(s.summary.boost_time_s, cfg.controller.shaper.baseline_boost_s, 0.004);
   }
 }
+
+TEST(ClosedLoop, StrokePressureLearnedByUnderStroking) {
+  // Section 3.4.2 with theta0 held: P_s is commanded low, raised within the shift while the
+  // model piston goes back, and the converged values are averaged over shifts. Target:
+  // within 3 % of the plant's true stroke pressure, (F0 - K x_free) / A, in <= 10 shifts.
+  // The reversal is the model's piston's, so this finds the model's stroke pressure: it
+  // matches the plant here because the calibration is the nominal plant's; a plant with
+  // another F0 needs theta0's F0 right first.
+  harness::ClosedLoopConfig cfg;
+  cfg.plant.sequence.repetitions = 10;
+  cfg.after_shift = harness::learning_hook(controller::AdapterParams{}, nullptr, /*adapt_theta0=*/false);
+  std::vector<double> learned;
+  auto hook = cfg.after_shift;
+  cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
+    hook(r, cs, cp);
+    learned.push_back(cs.theta1.p_s_pa);
+  };
+  const auto r = harness::run_closed_loop(cfg);
+  const auto& c = cfg.plant.onc;
+  const double truth = (c.f0_n - c.k_return_npm * c.x_free_m) / c.area_m2;
+  for (size_t i = 0; i < learned.size(); ++i)
+    std::printf("shift %zu: learned P_s %.1f kPa (plant %.1f kPa, %+.2f %%)\n", i, learned[i] / 1e3, truth / 1e3,
+                100 * (learned[i] - truth) / truth);
+  ASSERT_EQ(learned.size(), 10u);
+  EXPECT_LT(std::abs(learned.back() - truth) / truth, 0.03);
+  EXPECT_EQ(r.rejected_frames, 0u);
+}
