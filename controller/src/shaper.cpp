@@ -13,7 +13,7 @@ ShaperState shaper_start(double t_s) {
 double estimated_stroke_pressure_pa(const ClutchModelParams& m) { return model_pressure_pa(m, m.x_free_m); }
 
 double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchModelParams& model, bool t23_detected,
-                      double t, const Theta1& th, const ShaperParams& p) {
+                      double t, double dt, const Theta1& th, const ShaperParams& p) {
   const bool capacity = t23_detected || est.t23_s >= 0;
   if (s.stage == ShaperStage::kBoost) {
     bool end = false;
@@ -28,24 +28,17 @@ double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchMod
     s.boost_end_s = t;
     s.p_s_cmd_pa = !p.adaptive ? p.baseline_p_s_pa : (p.learn_p_s ? th.p_s_pa - p.undershoot_pa : th.p_s_pa);
   }
-  if (s.stage == ShaperStage::kStroke) {
-    if (p.adaptive && capacity) {
-      s.stage = ShaperStage::kDone;
-    } else if (!p.adaptive && capacity && t23_detected) {
-      s.stage = ShaperStage::kDone;
-    } else {
-      if (p.adaptive && p.learn_p_s && s.converged_p_s_pa < 0) {
-        // Under-stroke technique: raise P_s while the model piston goes back; the value
-        // at which it has moved forward again for a few ticks is this shift's P_s.
-        if (est.reversed) {
-          s.reversed_seen = true;
-          s.forward_ticks = 0;
-          s.p_s_cmd_pa += p.raise_paps * 0.002;
-        } else if (s.reversed_seen && est.dxdt_mps < 0) {
-          if (++s.forward_ticks >= 3) s.converged_p_s_pa = s.p_s_cmd_pa;
-        }
-      }
-      return s.p_s_cmd_pa + th.s2_paps * (t - s.boost_end_s);
+  // The baseline waits for torque feedback; the adaptive shaper also trusts the model's t23.
+  if (s.stage == ShaperStage::kStroke && (p.adaptive ? capacity : t23_detected)) s.stage = ShaperStage::kDone;
+  if (s.stage == ShaperStage::kStroke && p.adaptive && p.learn_p_s && s.converged_p_s_pa < 0) {
+    // Under-stroke technique: raise P_s while the model piston goes back; the value at
+    // which it has moved forward again for a few ticks is this shift's P_s.
+    if (est.reversed) {
+      s.reversed_seen = true;
+      s.forward_ticks = 0;
+      s.p_s_cmd_pa += p.raise_paps * dt;
+    } else if (s.reversed_seen && est.dxdt_mps < 0) {
+      if (++s.forward_ticks >= 3) s.converged_p_s_pa = s.p_s_cmd_pa;
     }
   }
   return s.p_s_cmd_pa + th.s2_paps * (t - s.boost_end_s);

@@ -159,7 +159,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     case Phase::kBoost:
     case Phase::kStroke: {
       if (in.t_s - s.current.start_s >= p.tare_window_s) detector_add(s.detector, in.t_s, s.onc_torque_est_nm, p.detector);
-      s.onc_cmd_pa = shaper_command(s.shaper, s.est, p.model, s.detector.t23_s >= 0, in.t_s, s.theta1, p.shaper);
+      s.onc_cmd_pa = shaper_command(s.shaper, s.est, p.model, s.detector.t23_s >= 0, in.t_s, dt, s.theta1, p.shaper);
       s.ofg_cmd_pa = p.line_pa;
       s.phase = s.shaper.stage == ShaperStage::kBoost ? Phase::kBoost : Phase::kStroke;
       if (s.shaper.stage == ShaperStage::kDone) {

@@ -44,7 +44,7 @@ int main(int argc, char** argv) {
       }
       if (st != proto::IoStatus::kOk) throw std::runtime_error(fmt::format("receive: {} {}", proto::to_string(st), bus->last_error()));
       last_rx = std::chrono::steady_clock::now();
-      if (auto cmd = tcu.on_frame(tf, std::max(tf.timestamp_ns, proto::realtime_now_ns())))
+      if (auto cmd = tcu.on_frame(tf, std::max(tf.timestamp_ns, bus->now_ns())))
         if (bus->send(*cmd) != proto::IoStatus::kOk) throw std::runtime_error("send failed: " + bus->last_error());
     }
     const proto::RxCounters all = tcu.counters();

@@ -46,9 +46,9 @@ struct ShaperState {
 };
 
 ShaperState shaper_start(double t_s);
-// The ONC command of Regions 1-2 at time t; advances the stage.
+// The ONC command of Regions 1-2 at time t (control tick dt); advances the stage.
 double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchModelParams& model, bool t23_detected,
-                      double t_s, const Theta1& th, const ShaperParams& p);
+                      double t_s, double dt_s, const Theta1& th, const ShaperParams& p);
 // The estimated stroke pressure: model pressure at x_free (where capacity starts).
 double estimated_stroke_pressure_pa(const ClutchModelParams& model);
 // After a shift: fold its converged value into theta1.P_s (average of recent shifts).

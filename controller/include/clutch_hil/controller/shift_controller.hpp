@@ -60,7 +60,7 @@ struct ControllerParams {
   double max_shift_s = 1.5;             // a shift not locked by then is abandoned
   uint64_t corrupt_burst = 5;           // this many new corrupt frames in one tick: abort
   double dt_s = 0.002;
-  double tare_window_s = 0.030;         // no detection before the tare has a value
+  double tare_window_s = 0.030;         // no detection in the first ms of the fill (tare settling)
   double tare_tau_s = 0.060;            // tare tracking while the piston is far from x_free
   double tare_margin = 0.35;            // "far": beyond x_free + margin (x_max - x_free)
   double turbine_torque_tau_s = 0.050;  // low-pass of the converter-map turbine torque
