@@ -194,6 +194,8 @@ int main(int argc, char** argv) {
     auto last_tick = std::chrono::steady_clock::now();
     auto last_period = last_tick;
     bool plant_done = false, seen_plant = false;
+    double last_plant_time_s = -1;
+    ctl::ControllerOutputs last_out;
     while (!g_stop && !plant_done) {
       const int periods = port.poll(std::chrono::milliseconds(5), bus->now_ns());
       if (periods > 0) last_period = std::chrono::steady_clock::now();
@@ -204,9 +206,17 @@ int main(int argc, char** argv) {
       const bool watchdog = std::chrono::steady_clock::now() - last_tick > std::chrono::milliseconds(20);
       if (periods == 0 && !watchdog) continue;
       last_tick = std::chrono::steady_clock::now();
+      // A plant period repeated by a lockstep plant (its answer got lost): answer again
+      // with the same command, without advancing the controller a second time.
+      if (periods > 0 && seen_plant && port.plant_time_s() == last_plant_time_s) {
+        if (!listen_only) port.send_command(last_out);
+        continue;
+      }
+      last_plant_time_s = port.plant_time_s();
       const int64_t now = bus->now_ns();
       const ctl::ControllerInputs in = port.inputs(now, port.plant_time_s());
       const ctl::ControllerOutputs out = ctl::controller_step(state, in, params);
+      last_out = out;
       // Before the first plant period there is no plant time to answer: stay silent (the
       // outputs are the safe state anyway) rather than answer with a meaningless echo.
       seen_plant = seen_plant || periods > 0;

@@ -270,8 +270,10 @@ RunReport run_plant(PlantSim& sim, proto::Transport* bus, lcm::LCM* lcm, const R
                                   sim.time_s() * 1e3, limit, bus->describe());
             return r;
           }
-          // Until the controller is up, repeat the first period's frames.
-          if (!answered && first && now - last_resend > 200'000'000) {
+          // Repeat the period's frames while no answer comes: until the controller is up,
+          // and whenever a frame was lost or refused on the way (a peer descheduled past a
+          // frame's timeout refuses it as stale, and lockstep would wait for ever).
+          if (!answered && now - last_resend > 200'000'000) {
             sh.send_frames();
             last_resend = now;
           }
