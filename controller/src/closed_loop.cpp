@@ -1,11 +1,14 @@
 #include "clutch_hil/controller/closed_loop.hpp"
 
 #include <algorithm>
+#include <cmath>
 
 namespace clutch_hil::controller {
 
-double ClutchTorqueMap::pressure_for(double torque_nm) const {
-  return (std::max(0.0, torque_nm) / (mu * radius_m * faces) + f0_n) / area_m2;
+double ClutchTorqueMap::mu_at(double slip) const { return mu + mu_slope * std::tanh(std::abs(slip) / slip_ref_radps); }
+
+double ClutchTorqueMap::pressure_for(double torque_nm, double slip) const {
+  return (std::max(0.0, torque_nm) / (mu_at(slip) * radius_m * faces) + f0_n) / area_m2;
 }
 
 double Pi::step(double e, double dt, double kp, double ki, double lo, double hi) {

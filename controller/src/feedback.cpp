@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace clutch_hil::controller {
 
@@ -26,54 +27,127 @@ double onc_torque_inertia_phase_nm(const DrivelineCalibration& c, double a_o, do
 
 void detector_reset(DetectorState& s) { s = DetectorState{}; }
 
-namespace {
-// Least-squares line through (t, y); returns false when degenerate.
 bool fit_line(const std::vector<double>& t, const std::vector<double>& y, size_t from, size_t to, double& slope,
               double& intercept) {
   const size_t n = to - from;
   if (n < 3) return false;
+  // Centred on the first sample: absolute times of minutes would cost the sums precision.
+  const double t0 = t[from];
   double st = 0, sy = 0, stt = 0, sty = 0;
   for (size_t i = from; i < to; ++i) {
-    st += t[i];
+    const double ti = t[i] - t0;
+    st += ti;
     sy += y[i];
-    stt += t[i] * t[i];
-    sty += t[i] * y[i];
+    stt += ti * ti;
+    sty += ti * y[i];
   }
   const double d = static_cast<double>(n) * stt - st * st;
   if (std::abs(d) < 1e-18) return false;
   slope = (static_cast<double>(n) * sty - st * sy) / d;
-  intercept = (sy - slope * st) / static_cast<double>(n);
-  return slope > 0;
+  intercept = (sy - slope * st) / static_cast<double>(n) - slope * t0;
+  return true;
 }
-}  // namespace
 
-void detector_add(DetectorState& s, double t, double torque_raw, const DetectorParams& p) {
-  s.window.push_back(torque_raw);
-  while (static_cast<int>(s.window.size()) > std::max(1, p.average)) s.window.pop_front();
-  double torque = 0;
-  for (double v : s.window) torque += v;
-  torque /= static_cast<double>(s.window.size());
+HingeFit fit_hinge(const std::vector<double>& t_abs, const std::vector<double>& y) {
+  HingeFit best;
+  const size_t n = t_abs.size();
+  if (n < 8) return best;
+  const double t0 = t_abs.front();
+  // Suffix sums so that each candidate tau costs O(1): the hinge regressor is t - tau on
+  // the samples after tau and 0 before.
+  std::vector<double> st(n + 1, 0), stt(n + 1, 0), sy(n + 1, 0), sty(n + 1, 0);
+  for (size_t i = n; i-- > 0;) {
+    const double ti = t_abs[i] - t0;
+    st[i] = st[i + 1] + ti;
+    stt[i] = stt[i + 1] + ti * ti;
+    sy[i] = sy[i + 1] + y[i];
+    sty[i] = sty[i + 1] + ti * y[i];
+  }
+  double syy = 0;
+  for (double v : y) syy += v * v;
+  const double nn = static_cast<double>(n);
+  best.sse_const = syy - sy[0] * sy[0] / nn;
+  // SSE of the hinge at tau with the samples k.. after it (or NaN if b <= 0).
+  auto sse_at = [&](size_t k, double tau, double& c, double& b) {
+    const double m = static_cast<double>(n - k);
+    const double sh = st[k] - m * tau, shh = stt[k] - 2 * tau * st[k] + m * tau * tau, shy = sty[k] - tau * sy[k];
+    const double det = nn * shh - sh * sh;
+    if (det <= 1e-18) return std::numeric_limits<double>::quiet_NaN();
+    c = (shh * sy[0] - sh * shy) / det;
+    b = (nn * shy - sh * sy[0]) / det;
+    if (b <= 0) return std::numeric_limits<double>::quiet_NaN();
+    return syy - c * sy[0] - b * shy;
+  };
+  size_t best_k = 0;
+  double best_sse = std::numeric_limits<double>::infinity(), best_c = 0, best_b = 0;
+  std::vector<double> sse(n, std::numeric_limits<double>::quiet_NaN());
+  for (size_t k = 1; k + 3 <= n; ++k) {
+    double c, b;
+    sse[k] = sse_at(k, t_abs[k] - t0, c, b);
+    if (sse[k] < best_sse) {
+      best_sse = sse[k];
+      best_k = k;
+      best_c = c;
+      best_b = b;
+    }
+  }
+  if (best_k == 0) return best;
+  double tau = t_abs[best_k] - t0;
+  // Between grid points: the vertex of the parabola through the three residuals.
+  if (best_k >= 2 && best_k + 1 < n && std::isfinite(sse[best_k - 1]) && std::isfinite(sse[best_k + 1])) {
+    const double a = sse[best_k - 1], m = sse[best_k], c = sse[best_k + 1];
+    const double denom = a - 2 * m + c;
+    if (denom > 0) {
+      const double h = 0.5 * (a - c) / denom;  // in grid steps, within (-0.5, 0.5)
+      const double step = h < 0 ? t_abs[best_k] - t_abs[best_k - 1] : t_abs[best_k + 1] - t_abs[best_k];
+      tau += std::clamp(h, -0.5, 0.5) * step;
+      const size_t k = h < 0 ? best_k : best_k + 1;  // first sample after the refined tau
+      double cc, bb;
+      const double s = sse_at(k, tau, cc, bb);
+      if (std::isfinite(s)) {
+        best_sse = s;
+        best_c = cc;
+        best_b = bb;
+      }
+    }
+  }
+  best.ok = true;
+  best.tau_s = tau + t0;
+  best.offset = best_c;
+  best.slope = best_b;
+  best.sse = best_sse;
+  return best;
+}
+
+void detector_add(DetectorState& s, double t, double torque, double ceiling_nm, const DetectorParams& p) {
   s.t_s.push_back(t);
   s.torque_nm.push_back(torque);
   const size_t n = s.t_s.size();
-  if (s.t23_s < 0 && torque > p.high_nm) {
-    // Samples of this rise: back from now to the last time the torque was below `low`.
-    size_t from = n - 1;
-    while (from > 0 && s.torque_nm[from - 1] > p.low_nm) --from;
-    double slope = 0, icept = 0;
-    if (fit_line(s.t_s, s.torque_nm, from, n, slope, icept)) s.t23_s = -icept / slope - p.lag_s;
-    else s.t23_s = t - p.lag_s;
-    s.t23_s = std::min(s.t23_s, t - p.lag_s);
+  if (s.t23_s < 0) {
+    const HingeFit h = fit_hinge(s.t_s, s.torque_nm);
+    if (!h.ok) return;
+    const double rise = h.slope * (t - h.tau_s);
+    const double noise_var = h.sse / static_cast<double>(std::max<size_t>(1, n - 3));
+    if (rise >= p.rise_nm && h.sse_const - h.sse >= p.z * p.z * noise_var) {
+      s.t23_s = h.tau_s - p.t23_lag_s;
+      s.offset_nm = h.offset;
+    }
+    return;
   }
-  if (s.t23_s >= 0 && s.t34_s < 0 && torque > p.region3_max_nm * p.region4_margin) {
-    // The jump of Region 4: fit its first samples and take where it leaves the
-    // Region-3 ceiling.
-    size_t from = n - 1;
-    while (from > 0 && s.torque_nm[from - 1] > p.region3_max_nm * 0.9 && n - from < 8) --from;
-    double slope = 0, icept = 0;
-    double t_cross = t;
-    if (fit_line(s.t_s, s.torque_nm, from, n, slope, icept)) t_cross = (p.region3_max_nm - icept) / slope;
-    s.t34_s = std::max(s.t23_s, std::min(t_cross, t) - p.lag_s);
+  // From here on the samples are compared with the ceiling with the tare removed.
+  s.window.push_back(torque - s.offset_nm);
+  while (static_cast<int>(s.window.size()) > std::max(1, p.average)) s.window.pop_front();
+  double mean = 0;
+  for (double v : s.window) mean += v;
+  mean /= static_cast<double>(s.window.size());
+  if (s.t34_s < 0 && mean > ceiling_nm + p.ceiling_margin_nm) {
+    const size_t from = n > static_cast<size_t>(p.crossing_fit) ? n - static_cast<size_t>(p.crossing_fit) : 0;
+    std::vector<double> tared(s.torque_nm.begin() + static_cast<std::ptrdiff_t>(from), s.torque_nm.end());
+    for (double& v : tared) v -= s.offset_nm;
+    std::vector<double> ts(s.t_s.begin() + static_cast<std::ptrdiff_t>(from), s.t_s.end());
+    double slope = 0, icept = 0, t_cross = t;
+    if (fit_line(ts, tared, 0, ts.size(), slope, icept) && slope > 0) t_cross = std::clamp((ceiling_nm - icept) / slope, ts.front(), t);
+    s.t34_s = std::max(s.t23_s, t_cross - p.lag_s);
   }
 }
 

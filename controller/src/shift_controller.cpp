@@ -30,6 +30,11 @@ ControllerState initial_controller_state(const ControllerParams& p, double t_s) 
 
 namespace {
 
+// Torque the isolation spring alone gives at full compression (x = 0): above it, Region 4.
+double region3_ceiling_nm(const ControllerParams& p, double slip_radps) {
+  return p.onc_map.mu_at(slip_radps) * p.onc_map.radius_m * p.onc_map.faces * p.model.k_iso_npm * p.model.x_free_m;
+}
+
 bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
 
 void finish(ControllerState& s, const ControllerInputs& in, bool aborted, const std::string& why) {
@@ -64,6 +69,10 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     };
     filt(s.a_t, s.prev_turbine, in.turbine_radps);
     filt(s.a_o, s.prev_output, in.output_radps);
+    if (!shifting(s.phase)) {
+      s.a_t_slow += dt / p.turbine_torque_tau_s * (s.a_t - s.a_t_slow);
+      s.a_o_slow += dt / p.turbine_torque_tau_s * (s.a_o - s.a_o_slow);
+    }
   }
   uint16_t faults = 0;
   if (!in.speeds_fresh) faults |= fault::kSpeedsStale;
@@ -89,31 +98,45 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
 
   s.est = estimator_step(s.est, s.onc_cmd_pa, in.oil_temp_c, dt, p.model);
   // The converter maps are steep near coupling, so the turbine torque from two noisy,
-  // differently sampled speeds is noisy tick to tick; it changes slowly (the engine is
-  // near steady state through the fill), so it is low-passed.
+  // differently sampled speeds wanders by a few N m; while idle it is low-passed, and from
+  // the start of a shift it is frozen (the pedal is held through a shift on this bench):
+  // the offset of a frozen value is removed with the tare, a wandering one would not be.
   {
     const double tt = turbine_torque_nm(p.driveline, in.engine_radps, in.turbine_radps);
     if (s.turbine_torque_est_nm == 0) s.turbine_torque_est_nm = tt;
-    s.turbine_torque_est_nm += dt / p.turbine_torque_tau_s * (tt - s.turbine_torque_est_nm);
+    if (!shifting(s.phase)) s.turbine_torque_est_nm += dt / p.turbine_torque_tau_s * (tt - s.turbine_torque_est_nm);
   }
+  const double onc_slip_radps = in.turbine_radps - p.driveline.ratio_2 * in.output_radps;
   if (s.phase >= Phase::kInertia && s.phase != Phase::kAborted) {
-    s.onc_torque_est_nm = onc_torque_inertia_phase_nm(p.driveline, s.a_o, in.observer_torque_nm);
+    // The inertia-phase formula needs no turbine torque, and the observer has no bias of
+    // its own: it is put on the torque-phase scale (whose tare is the hinge offset).
+    // The off-going clutch vents slowly (its ball check): until it has, its drag adds to
+    // T_os, r1 per N m, and would read as on-coming torque. Its torque at the hand-over is
+    // what it still carried (T_t - T_onc), decaying with its calibrated venting time.
+    const double t_in = in.t_s - s.t_inertia_start_s;
+    const double ofg_nm = s.ofg_at_handover_nm * std::exp(-t_in / p.ofg_vent_tau_s);
+    s.onc_torque_raw_nm =
+        onc_torque_inertia_phase_nm(p.driveline, s.a_o, in.observer_torque_nm - p.driveline.ratio_1 * ofg_nm) + s.tare_nm;
   } else {
-    const double raw = onc_torque_torque_phase_nm(p.driveline, s.turbine_torque_est_nm, s.a_t, s.a_o, in.observer_torque_nm);
-    // Tare: while the model says the piston is still far from x_free, the clutch carries
-    // no torque, so the estimate's slow drift (engine-torque bias, converter maps, observer
-    // lag as the vehicle accelerates) is tracked and removed; frozen once the piston nears
-    // the isolation spring.
-    const bool far = s.est.region <= 1 ||
-                     (s.est.region == 2 && s.est.x_m > p.model.x_free_m + p.tare_margin * (p.model.x_max_m - p.model.x_free_m));
-    if ((s.phase == Phase::kBoost || s.phase == Phase::kStroke) && far && s.detector.t23_s < 0) {
-      // A plain mean over the first window, then tracking.
+    // The inertia terms too are frozen: with 1st engaged the driveline accelerates with the
+    // car (slowly changing), while the derivative of edge-timed speeds is noise of tens of
+    // rad/s^2, which r1 J_t / (r1 - r2) would turn into several N m.
+    s.onc_torque_raw_nm = onc_torque_torque_phase_nm(p.driveline, s.turbine_torque_ref_nm, s.a_t_ref, s.a_o_ref,
+                                                     in.observer_torque_nm);
+    // The frozen turbine torque misses the converter's answer to the clutch's drag (the
+    // turbine slows against the engine, so T_t rises by kappa T_onc): T_os falls by
+    // (r1 - r2 - r1 kappa) per N m of clutch torque, not by (r1 - r2).
+    const DrivelineCalibration& dc = p.driveline;
+    s.onc_torque_raw_nm *= (dc.ratio_1 - dc.ratio_2) / (dc.ratio_1 - dc.ratio_2 - dc.ratio_1 * dc.converter_feedback);
+    // Tare before t23: the plain mean since the fill started (the clutch has no capacity
+    // yet); from t23 on, the offset of the detector's hinge, fitted on the same samples.
+    if ((s.phase == Phase::kBoost || s.phase == Phase::kStroke) && s.detector.t23_s < 0) {
       ++s.tare_n;
-      const double w = std::max(dt / p.tare_tau_s, 1.0 / s.tare_n);
-      s.tare_nm += w * (raw - s.tare_nm);
+      s.tare_nm += (s.onc_torque_raw_nm - s.tare_nm) / s.tare_n;
     }
-    s.onc_torque_est_nm = raw - s.tare_nm;
+    if (s.detector.t23_s >= 0) s.tare_nm = s.detector.offset_nm;
   }
+  s.onc_torque_est_nm = s.onc_torque_raw_nm - s.tare_nm;
 
   if (shifting(s.phase)) {
     std::string why;
@@ -152,16 +175,22 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
 
         s.tare_n = 0;
         s.tare_nm = 0;
+        s.turbine_torque_ref_nm = s.turbine_torque_est_nm;
+        s.a_t_ref = s.a_t_slow;
+        s.a_o_ref = s.a_o_slow;
         s.t_inertia_start_s = -1;
+        s.ofg_at_handover_nm = 0;
       }
       break;
     }
     case Phase::kBoost:
     case Phase::kStroke: {
-      if (in.t_s - s.current.start_s >= p.tare_window_s) detector_add(s.detector, in.t_s, s.onc_torque_est_nm, p.detector);
+      if (in.t_s - s.current.start_s >= p.tare_window_s)
+        detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), p.detector);
       s.onc_cmd_pa = shaper_command(s.shaper, s.est, p.model, s.detector.t23_s >= 0, in.t_s, dt, s.theta1, p.shaper);
       s.ofg_cmd_pa = p.line_pa;
       s.phase = s.shaper.stage == ShaperStage::kBoost ? Phase::kBoost : Phase::kStroke;
+      s.stroke_floor_pa = s.onc_cmd_pa;
       if (s.shaper.stage == ShaperStage::kDone) {
         s.phase = Phase::kTorque;
         s.phase_start_s = in.t_s;
@@ -169,40 +198,46 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       break;
     }
     case Phase::kTorque: {
-      detector_add(s.detector, in.t_s, s.onc_torque_est_nm, p.detector);
-      const double tt = std::max(0.0, s.turbine_torque_est_nm);
+      detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), p.detector);
+      const double tt = std::max(0.0, s.turbine_torque_ref_nm);
       const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.torque_phase_s);
       const double target = tt * frac;
-      const double ff = p.onc_map.pressure_for(target);
+      const double ff = p.onc_map.pressure_for(target, onc_slip_radps);
       const double fb = s.torque_pi.step(target - s.onc_torque_est_nm, dt, p.loops.kp_torque_papnm,
                                          p.loops.ki_torque_papnms, -300e3, 300e3);
-      // Never below the stroke command: the piston must keep stroking until it carries torque.
-      s.onc_cmd_pa = std::clamp(std::max(ff + fb, s.shaper.p_s_cmd_pa), 0.0, p.line_pa);
+      // Never below the last stroke command: the piston must keep stroking until it carries
+      // torque (a dip here stalls it in Region 3).
+      s.onc_cmd_pa = std::clamp(std::max(ff + fb, s.stroke_floor_pa), 0.0, p.line_pa);
       const double still = std::max(p.loops.ofg_floor_nm, (tt - std::max(0.0, s.onc_torque_est_nm)) * p.loops.ofg_margin);
-      s.ofg_cmd_pa = std::min(p.line_pa, p.ofg_map.pressure_for(still));
+      s.ofg_cmd_pa = std::min(p.line_pa, p.ofg_map.pressure_for(still, 0.0));
       if (frac >= 1.0 || s.onc_torque_est_nm >= 0.95 * tt) {
         s.phase = Phase::kInertia;
         s.phase_start_s = in.t_s;
         s.t_inertia_start_s = in.t_s;
         s.w_o_at_inertia = in.output_radps;
+        const double kappa = d.converter_feedback;
+        s.ofg_at_handover_nm = std::max(0.0, tt + (kappa - 1.0) * std::max(0.0, s.onc_torque_est_nm));
       }
       break;
     }
     case Phase::kInertia: {
-      detector_add(s.detector, in.t_s, s.onc_torque_est_nm, p.detector);
-      const double tt = std::max(0.0, s.turbine_torque_est_nm);
+      // The first samples after the hand-over: the off-going clutch's venting is least known.
+      if (in.t_s - s.t_inertia_start_s >= p.ofg_release_s)
+        detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), p.detector);
+      const double tt = std::max(0.0, s.turbine_torque_ref_nm);
       const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.inertia_phase_s);
       const double sr_target = d.ratio_1 + (d.ratio_2 - d.ratio_1) * frac;
       const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
       const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / p.loops.inertia_phase_s;  // rad/s^2
-      const double ff = p.onc_map.pressure_for(tt + d.turbine_inertia_kgm2 * decel);
+      const double ff = p.onc_map.pressure_for(tt + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
       const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);
       s.onc_cmd_pa = std::clamp(ff + fb, 0.0, p.line_pa);
       s.ofg_cmd_pa = 0;
       // Region-4 samples for F0: the model pressure (lag-aligned below) and clutch torque.
+      // The torque is put on the map's zero-slip friction so that it is linear in pressure.
       if (s.est.region == 4) {
         s.current.r4_pressure_pa.push_back(s.est.p_pa);
-        s.current.r4_torque_nm.push_back(s.onc_torque_est_nm);
+        s.current.r4_torque_nm.push_back(s.onc_torque_est_nm * p.onc_map.mu / p.onc_map.mu_at(onc_slip_radps));
       }
       if (std::abs(in.turbine_radps - d.ratio_2 * in.output_radps) < p.loops.lock_slip_radps) {
         s.phase = Phase::kLockUp;

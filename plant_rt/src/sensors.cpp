@@ -1,5 +1,6 @@
 #include "clutch_hil/plant/sensors.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -44,7 +45,8 @@ void update_speed_sensor(SpeedSensorState& s, double t0, double t1, double w0, d
     tau += h;
     const double edge = t0 + tau + jitter(rng);
     if (s.last_edge_s >= 0 && edge > s.last_edge_s) {
-      s.measured_radps = pitch / (edge - s.last_edge_s);
+      s.interval_s = edge - s.last_edge_s;
+      s.measured_radps = pitch / s.interval_s;
       s.valid = true;
     }
     s.last_edge_s = edge;
@@ -57,8 +59,18 @@ void update_speed_sensor(SpeedSensorState& s, double t0, double t1, double w0, d
   }
 }
 
-TorqueObserverOutput update_torque_observer(TorqueObserverState& s, double dt, double w_o, double w_w,
-                                            const DrivelineParams& d, const SensorParams& p, std::mt19937_64& rng) {
+double speed_age_s(const SpeedSensorState& s, double t) {
+  if (s.last_edge_s < 0) return 0;
+  return std::clamp(t - s.last_edge_s + 0.5 * s.interval_s, 0.0, 0.2);
+}
+
+TorqueObserverOutput update_torque_observer(TorqueObserverState& s, double dt, double w_o_measured, double age_o,
+                                            double w_w_measured, double age_w, const DrivelineParams& d,
+                                            const SensorParams& p, std::mt19937_64& rng) {
+  // Both speeds brought to now with the (filtered) wheel acceleration; the output turns
+  // final_drive times faster (shaft twist rates are small beside it).
+  const double w_w = w_w_measured + s.wheel_accel_radps2 * age_w;
+  const double w_o = w_o_measured + d.final_drive * s.wheel_accel_radps2 * age_o;
   const double j_v = d.vehicle_mass_kg * d.wheel_radius_m * d.wheel_radius_m;
   const double v = d.wheel_radius_m * w_w;
   const double road = d.wheel_radius_m * (d.vehicle_mass_kg * 9.81 * (d.rolling_coeff + d.grade) +

@@ -147,8 +147,8 @@ void PlantSim::update_sensors(const State& before, double t0) {
   sensors_.turbine_valid = s_turbine_.valid;
   sensors_.output_valid = s_output_.valid;
   sensors_.wheel_valid = s_wheel_.valid;
-  const auto obs = update_torque_observer(observer_, p_.tick_s, sensors_.output_radps, sensors_.wheel_radps,
-                                          p_.driveline, p_.sensors, rng_);
+  const auto obs = update_torque_observer(observer_, p_.tick_s, sensors_.output_radps, speed_age_s(s_output_, t_),
+                                          sensors_.wheel_radps, speed_age_s(s_wheel_, t_), p_.driveline, p_.sensors, rng_);
   sensors_.observer_torque_nm = obs.torque_nm;
   sensors_.observer_valid = obs.valid;
   sensors_.observer_quality = obs.quality;

@@ -2,6 +2,8 @@
 // nothing is rejected on the bus, and the figures of each shift are printed.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 #include "closed_loop.hpp"
@@ -100,4 +102,59 @@ TEST(ClosedLoop, StrokePressureLearnedByUnderStroking) {
   ASSERT_EQ(learned.size(), 10u);
   EXPECT_LT(std::abs(learned.back() - truth) / truth, 0.03);
   EXPECT_EQ(r.rejected_frames, 0u);
+}
+
+// t23 / t34 from torque against the plant's truth on the 9 plants of section 3.3.3, the
+// calibrated (non-learning) controller. The target is p95 within two control
+// periods; what is reached is printed, and the test holds it from getting worse.
+TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
+  struct Plant {
+    const char* name;
+    double plant::ClutchParams::*field;
+    double scale;
+  };
+  const Plant plants[] = {{"nominal", &plant::ClutchParams::x_max_m, 1.0},
+                          {"x_max+10", &plant::ClutchParams::x_max_m, 1.1},
+                          {"x_max-10", &plant::ClutchParams::x_max_m, 0.9},
+                          {"x_free+10", &plant::ClutchParams::x_free_m, 1.1},
+                          {"x_free-10", &plant::ClutchParams::x_free_m, 0.9},
+                          {"K+10", &plant::ClutchParams::k_return_npm, 1.1},
+                          {"K-10", &plant::ClutchParams::k_return_npm, 0.9},
+                          {"K_is+10", &plant::ClutchParams::k_iso_npm, 1.1},
+                          {"K_is-10", &plant::ClutchParams::k_iso_npm, 0.9}};
+  std::vector<double> all23, all34;
+  auto q = [](std::vector<double> v, double f) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? -1.0 : v[std::min(v.size() - 1, static_cast<size_t>(f * static_cast<double>(v.size())))];
+  };
+  std::printf("%-10s %9s %9s %9s %9s %9s\n", "plant", "t23 mean", "t23 p50", "t23 p95", "t34 p50", "t34 p95");
+  for (const Plant& pl : plants) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.repetitions = 6;
+    cfg.plant.onc.*pl.field *= pl.scale;
+    cfg.controller.shaper.learn_p_s = false;
+    const auto r = harness::run_closed_loop(cfg);
+    std::vector<double> e23, e34;
+    double mean23 = 0;
+    for (const auto& s : r.shifts) {
+      if (s.summary.aborted) continue;
+      if (s.summary.t23_s >= 0 && s.truth.t23_s >= 0) {
+        e23.push_back(std::abs(s.det_err_t23_s));
+        mean23 += s.det_err_t23_s;
+      }
+      if (s.summary.t34_s >= 0 && s.truth.t34_s >= 0) e34.push_back(std::abs(s.det_err_t34_s));
+    }
+    ASSERT_GE(e23.size(), 5u) << pl.name;
+    ASSERT_GE(e34.size(), 5u) << pl.name;
+    std::printf("%-10s %+7.1f ms %6.1f ms %6.1f ms %6.1f ms %6.1f ms\n", pl.name, 1e3 * mean23 / static_cast<double>(e23.size()),
+                1e3 * q(e23, 0.5), 1e3 * q(e23, 0.95), 1e3 * q(e34, 0.5), 1e3 * q(e34, 0.95));
+    all23.insert(all23.end(), e23.begin(), e23.end());
+    all34.insert(all34.end(), e34.begin(), e34.end());
+  }
+  std::printf("all plants: t23 |error| p50 %.1f ms p95 %.1f ms; t34 p50 %.1f ms p95 %.1f ms (target p95 4 ms)\n",
+              1e3 * q(all23, 0.5), 1e3 * q(all23, 0.95), 1e3 * q(all34, 0.5), 1e3 * q(all34, 0.95));
+  EXPECT_LT(q(all23, 0.5), 0.030);
+  EXPECT_LT(q(all23, 0.95), 0.080);
+  EXPECT_LT(q(all34, 0.5), 0.020);
+  EXPECT_LT(q(all34, 0.95), 0.045);
 }

@@ -139,7 +139,14 @@ TEST(TorqueObserver, FollowsTheShaftTorqueWithLagAndNoise) {
     const double rms = std::sqrt(se / static_cast<double>(truth.size() - 100 - static_cast<size_t>(lag)));
     if (rms < best_rms) { best_rms = rms; best_lag = lag; }
   }
-  std::printf("torque observer: lag %d ms, RMS error %.1f N m at that lag\n", best_lag, best_rms);
+  // Bias while the car accelerates in 1st before the shift (the sparse wheel edges are
+  // older than the output's: unmatched in time they read as a steady twist rate).
+  double bias = 0;
+  for (size_t i = 100; i < 400; ++i) bias += obs[i] - truth[i];
+  bias /= 300.0;
+  std::printf("torque observer: lag %d ms, RMS error %.1f N m at that lag, bias %.1f N m before the shift\n", best_lag,
+              best_rms, bias);
+  EXPECT_LT(std::abs(bias), 4.0);
   EXPECT_TRUE(seen_invalid);  // invalid right after each reset
   EXPECT_GE(best_lag, 5);     // a real observer lags
   EXPECT_LE(best_lag, 40);

@@ -13,10 +13,15 @@
 
 namespace clutch_hil::controller {
 
-struct ClutchTorqueMap {  // capacity = mu R N (P A - F0), Region 4
+// Region-4 capacity T = mu(slip) R N (P A - F0), with the friction material's calibrated
+// curve mu(slip) = mu + mu_slope tanh(|slip| / slip_ref) (from its bench test).
+struct ClutchTorqueMap {
   double mu = 0.12, radius_m = 0.075, area_m2 = 0.008, f0_n = 920;
   int faces = 6;
-  double pressure_for(double torque_nm) const;
+  double mu_slope = 0.03, slip_ref_radps = 20.0;
+  double mu_at(double slip_radps) const;
+  // Pressure for a torque at a slip (the map's default slip: a slipping clutch).
+  double pressure_for(double torque_nm, double slip_radps = 1e3) const;
 };
 
 struct ClosedLoopParams {

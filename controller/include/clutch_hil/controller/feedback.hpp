@@ -9,15 +9,24 @@
 // Inertia phase (off-going clutch released):  T_onc = (T_os + J_o a_o) / r2
 // T_t from the converter's calibrated maps, as a TCU does: T_t = TR(SR) C(SR) w_e^2
 // (capacity curve C(SR) = C0 (1 - SR^8)); no engine acceleration needed, which the 10 ms
-// engine frames could not give.
+// engine frames could not give. Near coupling that map is steep, so its value wanders by
+// a few N m with the speed noise; through the fill (pedal held) the turbine torque hardly
+// changes, so the caller freezes it at the start of the shift and removes the offset.
 //
-// Detection: t23 is where the clutch torque ramp of Region 3 starts. Once the estimate has
-// risen clearly above the noise (high threshold), a line fitted to the samples between
-// the low and high thresholds is extrapolated back to zero, and the known lag of the
-// observer chain is subtracted. t34 is where the Region-4 pressure rise makes the torque
-// jump past what the isolation spring alone can give (its full compression), again lag
-// compensated and refined by the slope of the jump.
+// Detection of t23: the clutch torque is zero until the piston meets the isolation
+// spring, then rises (Region 3). A hinge y = c + b max(0, t - tau) is fitted by least
+// squares to every sample since the fill started, for every candidate tau on the sample
+// grid (refined between samples by a parabola through the residuals); t23 = tau - lag
+// once the fitted rise b (t_now - tau) is both large (rise_nm) and significant (the hinge
+// explains z^2 noise variances more than a constant). The offset c is the estimate's
+// tare from then on. A level threshold cannot do this: Region 3 lifts the torque by tens
+// of N m per second, so a threshold above the noise is crossed 50-150 ms after t23.
+// Detection of t34: at x = 0 the plates carry the isolation spring's full force, so the
+// torque crosses the Region-3 ceiling mu(slip) R N K_is x_free (slip-dependent friction
+// from the clutch's calibrated curve); the crossing is interpolated on a line fitted to
+// the samples around it, and lag compensated.
 #pragma once
+#include <cstddef>
 #include <deque>
 #include <vector>
 
@@ -28,6 +37,9 @@ struct DrivelineCalibration {
   double turbine_inertia_kgm2 = 0.06, output_inertia_kgm2 = 0.05;
   double tc_stall_torque_ratio = 2.0, tc_coupling_sr = 0.88;
   double tc_capacity_nms2 = 3.6e-3;
+  // Quasi-static rise of the turbine torque per N m of on-coming clutch drag in the torque
+  // phase (the converter answering the turbine's slip against the engine); calibrated.
+  double converter_feedback = 0.12;
 };
 
 double converter_torque_ratio(const DrivelineCalibration& c, double speed_ratio);
@@ -37,23 +49,40 @@ double onc_torque_torque_phase_nm(const DrivelineCalibration& c, double turbine_
 double onc_torque_inertia_phase_nm(const DrivelineCalibration& c, double output_accel, double output_shaft_torque_nm);
 
 struct DetectorParams {
-  double low_nm = 4.0;         // below: noise (of the 10 ms average)
-  double high_nm = 14.0;       // above: surely torque
-  int average = 5;             // samples averaged before thresholds (2 ms each)
-  double lag_s = 0.024;        // observer + sensor chain lag, and the average's (calibrated)
-  double region3_max_nm = 32;  // torque the isolation spring alone can give (mu R N K_is x_free)
-  double region4_margin = 1.25;
+  double rise_nm = 5.0;        // t23: the fitted rise needed at the current sample
+  double z = 6.0;              // t23: significance of the hinge against a constant
+  double lag_s = 0.012;        // t34: observer + sensor chain lag (calibrated on the rig)
+  // t23: the hinge sits late on the slow, convex start of Region 3 (its first N m are under
+  // the noise), by this much on the nominal plant at the calibrated s2 (calibrated on the
+  // rig against a pressure transducer, as the t34 lag).
+  double t23_lag_s = 0.060;
+  int average = 5;             // t34: samples averaged before comparing with the ceiling
+  double ceiling_margin_nm = 3.0;  // t34: the average must pass the ceiling by this much
+  int crossing_fit = 12;       // t34: samples of the line through the crossing
 };
 
 // Per-shift detector of t23 and t34 from (t, clutch torque estimate) samples.
 struct DetectorState {
-  std::vector<double> t_s, torque_nm;  // averaged samples since the fill started
+  std::vector<double> t_s, torque_nm;  // raw samples since the fill started
   std::deque<double> window;
   double t23_s = -1, t34_s = -1;
+  double offset_nm = 0;                // hinge offset c at t23: the tare
 };
 
+// Least-squares line through (t, y)[from, to); false when degenerate (fewer than 3).
+bool fit_line(const std::vector<double>& t, const std::vector<double>& y, size_t from, size_t to, double& slope,
+              double& intercept);
+
+struct HingeFit {
+  bool ok = false;
+  double tau_s = 0, offset = 0, slope = 0, sse = 0, sse_const = 0;
+};
+// Least-squares hinge y = c + b max(0, t - tau) over (t, y), best tau (b > 0).
+HingeFit fit_hinge(const std::vector<double>& t, const std::vector<double>& y);
+
 void detector_reset(DetectorState& s);
-// Adds one sample; sets t23_s / t34_s once each is detected (times lag-compensated).
-void detector_add(DetectorState& s, double t_s, double torque_nm, const DetectorParams& p);
+// Adds one sample (torque without tare); `ceiling_nm` is the Region-3 ceiling at the
+// current slip. Sets t23_s / t34_s once each is detected (times lag-compensated).
+void detector_add(DetectorState& s, double t_s, double torque_nm, double ceiling_nm, const DetectorParams& p);
 
 }  // namespace clutch_hil::controller

@@ -60,10 +60,10 @@ struct ControllerParams {
   double max_shift_s = 1.5;             // a shift not locked by then is abandoned
   uint64_t corrupt_burst = 5;           // this many new corrupt frames in one tick: abort
   double dt_s = 0.002;
-  double tare_window_s = 0.030;         // no detection in the first ms of the fill (tare settling)
-  double tare_tau_s = 0.060;            // tare tracking while the piston is far from x_free
-  double tare_margin = 0.35;            // "far": beyond x_free + margin (x_max - x_free)
-  double turbine_torque_tau_s = 0.050;  // low-pass of the converter-map turbine torque
+  double tare_window_s = 0.030;         // no detection in the first ms of the fill
+  double turbine_torque_tau_s = 0.200;  // low-pass of the converter-map turbine torque (idle)
+  double ofg_release_s = 0.010;         // t34: samples ignored right after the hand-over
+  double ofg_vent_tau_s = 0.040;        // off-going clutch venting (torque decay), calibrated
 };
 
 struct ShiftSummary {
@@ -94,10 +94,17 @@ struct ControllerState {
   double onc_cmd_pa = 0, ofg_cmd_pa = 0;
   double prev_turbine = 0, prev_output = 0;
   double a_t = 0, a_o = 0;              // filtered accelerations, rad/s^2
-  double onc_torque_est_nm = 0;          // tared: zero while the clutch surely has no capacity
+  double a_t_slow = 0, a_o_slow = 0;    // low-passed while idle, rad/s^2
+  double a_t_ref = 0, a_o_ref = 0;      // frozen at the start of the shift, rad/s^2
+  double stroke_floor_pa = 0;           // last command of the stroke stage
+  double ofg_at_handover_nm = 0;        // off-going torque when the inertia phase began
+  double onc_torque_est_nm = 0;          // tared: zero while the clutch has no capacity
+  double onc_torque_raw_nm = 0;          // before the tare, on the torque-phase scale
   int tare_n = 0;                        // offset of the torque estimate (engine-torque bias,
-  double tare_nm = 0;                    // converter maps, observer), tracked before t23
-  double turbine_torque_est_nm = 0;
+  double tare_nm = 0;                    // converter maps, observer): mean before t23, then
+                                         // the detector's hinge offset
+  double turbine_torque_est_nm = 0;      // low-passed map value (tracks while idle)
+  double turbine_torque_ref_nm = 0;      // frozen at the start of the shift
   double pre_shift_torque_nm = 0;
   double t_inertia_start_s = -1;
   double w_o_at_inertia = 0;

@@ -22,6 +22,7 @@ struct SpeedSensorState {
   double angle_rad = 0;        // angle since the last edge
   int tooth = 0;               // index of the next tooth edge
   double last_edge_s = -1;
+  double interval_s = 0;       // between the last two edges
   double measured_radps = 0;
   bool valid = false;
   std::vector<double> pitch_rad;  // per tooth, with spacing error
@@ -47,8 +48,17 @@ struct TorqueObserverOutput {
   int quality;  // 0..7
 };
 
-TorqueObserverOutput update_torque_observer(TorqueObserverState& s, double dt, double output_radps, double wheel_radps,
-                                            const DrivelineParams& d, const SensorParams& p, std::mt19937_64& rng);
+// How old a sensor's speed is at t: it is the mean over the last edge interval, so it
+// belongs to the middle of that interval.
+double speed_age_s(const SpeedSensorState& s, double t_s);
+
+// The observer matches the two speeds in time (each is advanced by its age times the
+// acceleration) before integrating their difference: the wheel's edges are 3x sparser
+// than the output's, and while the car accelerates that age difference alone would
+// read as a twist rate, a bias of tens of N m through the drift correction.
+TorqueObserverOutput update_torque_observer(TorqueObserverState& s, double dt, double output_radps, double output_age_s,
+                                            double wheel_radps, double wheel_age_s, const DrivelineParams& d,
+                                            const SensorParams& p, std::mt19937_64& rng);
 
 // The engine ECU's broadcast torque: biased and noisy estimate of the true torque.
 double engine_torque_estimate_nm(double true_torque_nm, const SensorParams& p, std::mt19937_64& rng);
