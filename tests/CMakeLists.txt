@@ -67,3 +67,4 @@ target_link_libraries(closed_loop_tests PRIVATE clutch_closed_loop GTest::gtest_
 gtest_discover_tests(closed_loop_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
 add_pytest(py_controller_process controller/test_controller_process.py integration)
 add_pytest(py_hil_demo test_hil_demo.py integration)
+add_pytest(py_hil_campaign test_hil_campaign.py integration)

@@ -1,0 +1,144 @@
+// One run of the robustness campaign (thesis section 3.3.3): the plant of a config file
+// and the controller, started from theta0 = (K1, K2) scaled from its calibration, learning
+// over N shifts in the in-process closed loop. Prints one JSON document: every shift's
+// errors (model minus detected, the adapter's e, and model minus the plant's truth), theta0,
+// P_s and quality figures, and whether and when it converged. scripts/hil_campaign.py
+// runs many of these in parallel and writes the report.
+#include <CLI/CLI.hpp>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "closed_loop.hpp"
+#include "clutch_hil/plant/config.hpp"
+
+using namespace clutch_hil;
+using nlohmann::json;
+
+namespace {
+// Converged: both errors within tol on `run` consecutive shifts; returns the shift index
+// that completes the run (1-based count of shifts), or -1.
+int shifts_to_converge(const std::vector<std::array<double, 2>>& e, double tol, int run) {
+  int streak = 0;
+  for (size_t i = 0; i < e.size(); ++i) {
+    const bool ok = std::isfinite(e[i][0]) && std::isfinite(e[i][1]) && std::abs(e[i][0]) <= tol && std::abs(e[i][1]) <= tol;
+    streak = ok ? streak + 1 : 0;
+    if (streak >= run) return static_cast<int>(i) + 1;
+  }
+  return -1;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"one robustness-campaign run: plant config x initial theta0, N learning shifts"};
+  std::string plant_cfg;
+  double k1_scale = 1, k2_scale = 1, f0_scale = 1, tol_s = 0.005;
+  int shifts = 30, run = 3;
+  uint64_t seed = 1;
+  bool baseline = false;
+  app.add_option("--plant", plant_cfg, "plant config (TOML)")->required()->check(CLI::ExistingFile);
+  app.add_option("--k1", k1_scale, "initial K1 (fill) as a multiple of the calibration")->check(CLI::Range(0.01, 100.0));
+  app.add_option("--k2", k2_scale, "initial K2 (fill) as a multiple of the calibration")->check(CLI::Range(0.01, 100.0));
+  app.add_option("--f0", f0_scale, "initial F0 as a multiple of the calibration")->check(CLI::Range(0.1, 10.0));
+  app.add_option("--shifts", shifts, "shifts to run")->check(CLI::Range(1, 10000));
+  app.add_option("--seed", seed, "sensor-noise seed");
+  app.add_option("--tolerance", tol_s, "convergence: |e_t23|, |e_t34| at most this (s)")->check(CLI::PositiveNumber);
+  app.add_option("--consecutive", run, "convergence: on this many consecutive shifts")->check(CLI::Range(1, 1000));
+  app.add_flag("--baseline", baseline, "the calibrated fixed strategy (no learning) instead");
+  CLI11_PARSE(app, argc, argv);
+
+  harness::ClosedLoopConfig cfg;
+  try {
+    cfg.plant = plant::load_plant_config(plant_cfg);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "campaign_run: %s\n", e.what());
+    return 2;
+  }
+  cfg.plant.sequence.repetitions = shifts;
+  cfg.seed = seed;
+  auto& model = cfg.controller.model;
+  const controller::ClutchModelParams calibration = model;
+  model.k1_fill *= k1_scale;
+  model.k2_fill *= k2_scale;
+  model.f0_n *= f0_scale;
+  std::vector<controller::AdapterState> log;
+  if (baseline) {
+    cfg.controller.shaper.adaptive = false;
+  } else {
+    // The adapter's u is relative to the calibration, so its bounds stay the physical ones
+    // whatever the initial condition.
+    auto hook = harness::learning_hook(controller::AdapterParams{}, &log);
+    cfg.after_shift = [hook, calibration](const harness::ShiftRecord& r, controller::ControllerState& cs,
+                                          controller::ControllerParams& cp) {
+      (void)calibration;
+      hook(r, cs, cp);
+    };
+  }
+  harness::ClosedLoopResult res;
+  try {
+    res = harness::run_closed_loop(cfg);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "campaign_run: %s\n", e.what());
+    return 1;
+  }
+
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  json out;
+  out["plant"] = plant_cfg;
+  out["initial"] = {{"k1", k1_scale}, {"k2", k2_scale}, {"f0", f0_scale}};
+  out["strategy"] = baseline ? "baseline" : "adaptive";
+  out["seed"] = seed;
+  out["rejected_frames"] = res.rejected_frames;
+  const plant::ClutchParams& onc = cfg.plant.onc;
+  // The plant's effective F0 in the low-order model's convention: the force the return
+  // spring needs at the plates is what (2.14) calls F0.
+  out["plant_f0_n"] = onc.f0_n;
+  std::vector<std::array<double, 2>> e_meas, e_true;
+  json shifts_j = json::array();
+  size_t upd = 0;
+  for (const auto& s : res.shifts) {
+    const auto& m = s.summary;
+    json j;
+    j["index"] = m.index;
+    j["aborted"] = m.aborted;
+    if (m.aborted) j["abort_reason"] = m.abort_reason;
+    const bool have = !m.aborted && m.t23_s >= 0 && m.t34_s >= 0 && m.t23_hat_s >= 0 && m.t34_hat_s >= 0;
+    const double et23 = have ? s.e_t23_s : nan, et34 = have ? s.e_t34_s : nan;
+    const double tt23 = have && s.truth.t23_s >= 0 ? m.t23_hat_s - (s.truth.t23_s - m.start_s) : nan;
+    const double tt34 = have && s.truth.t34_s >= 0 ? m.t34_hat_s - (s.truth.t34_s - m.start_s) : nan;
+    e_meas.push_back({et23, et34});
+    e_true.push_back({tt23, tt34});
+    auto num = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+    j["e_t23_s"] = num(et23);
+    j["e_t34_s"] = num(et34);
+    j["e_true_t23_s"] = num(tt23);
+    j["e_true_t34_s"] = num(tt34);
+    j["det_err_t23_s"] = num(m.t23_s >= 0 && s.truth.t23_s >= 0 ? s.det_err_t23_s : nan);
+    j["det_err_t34_s"] = num(m.t34_s >= 0 && s.truth.t34_s >= 0 ? s.det_err_t34_s : nan);
+    j["stroke_pressure_pa"] = m.stroke_pressure_pa;
+    j["shift_time_s"] = num(m.shift_time_s);
+    j["fill_delay_s"] = num(s.truth.t23_s >= 0 ? s.truth.t23_s - m.start_s : nan);
+    j["torque_dip_nm"] = m.torque_dip_nm;
+    j["torque_peak_nm"] = m.torque_peak_nm;
+    j["turbine_flare_radps"] = m.turbine_flare_radps;
+    j["clutch_energy_j"] = m.clutch_energy_j;
+    // theta0 after this shift's learning (the adapter logs one state per update).
+    if (!baseline && have && upd < log.size()) ++upd;
+    const Eigen::Vector3d th = upd > 0 ? Eigen::Vector3d(log[upd - 1].calibration.cwiseProduct(log[upd - 1].u))
+                                       : Eigen::Vector3d(model.k1_fill, model.k2_fill, model.f0_n);
+    j["k1"] = th[0];
+    j["k2"] = th[1];
+    j["f0_n"] = th[2];
+    shifts_j.push_back(j);
+  }
+  out["shifts"] = shifts_j;
+  out["criterion"] = {{"tolerance_s", tol_s}, {"consecutive", run}};
+  const int n_meas = shifts_to_converge(e_meas, tol_s, run), n_true = shifts_to_converge(e_true, tol_s, run);
+  out["converged"] = n_meas > 0;
+  out["shifts_to_converge"] = n_meas > 0 ? json(n_meas) : json(nullptr);
+  out["converged_truth"] = n_true > 0;
+  out["shifts_to_converge_truth"] = n_true > 0 ? json(n_true) : json(nullptr);
+  std::cout << out.dump() << "\n";
+  return 0;
+}

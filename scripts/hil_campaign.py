@@ -1,0 +1,284 @@
+#!/usr/bin/env python3
+"""The robustness campaign of thesis section 3.3.3, run in lockstep in parallel.
+
+    scripts/hil campaign [--manifest FILE] [--plants P1.toml,P2.toml] [--grid 5]
+                         [--shifts 30] [--jobs N] [--out DIR] [--build-dir DIR]
+
+Each run is one `campaign_run` process (the plant and the controller in one thread, in
+lockstep through the real codec): a plant config and an initial theta0 (K1, K2 scaled
+from the calibration, F0 nominal). The default manifest is the thesis's: a 5 x 5 grid
+of K1, K2 (log-spaced over 0.5x..2x, inside the adapter's physical bounds) on 9 plants
+(nominal, +-10 % of x_max, x_free, K, K_is), plus one calibrated-baseline run per plant
+for the shift-quality comparison. A manifest file holds one run per line, as JSON
+({"plant": "...", "k1": 1.0, "k2": 1.0, "f0": 1.0, "baseline": false, "seed": 1}), so
+the same list can be cut into pieces and spread over many machines: every run is an
+independent job whose JSON result depends on nothing else (see README).
+
+Writes into a new run folder: runs/<n>.json (each run's full result), summary.json
+(machine-readable, per plant: runs, converged, shifts to converge median/max, F0 error,
+converged K1/K2 spread) and report.md (convergence against the thesis's 56 % / 57 %,
+parameter spread, F0 error, detection errors, quality against the baseline).
+"""
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import datetime
+import json
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+THESIS = {"nominal": 0.56, "off-nominal": 0.57}
+DEFAULT_PLANTS = ["plant_rt/config/nominal.toml"] + [
+    f"plant_rt/config/offnominal/{p}_{s}10.toml"
+    for p in ("x_max", "x_free", "k_return", "k_iso")
+    for s in ("plus", "minus")
+]
+QUALITY = ["shift_time_s", "fill_delay_s", "torque_dip_nm", "torque_peak_nm", "turbine_flare_radps", "clutch_energy_j"]
+KEYS = {"plant", "k1", "k2", "f0", "baseline", "seed"}
+
+
+class ManifestError(Exception):
+    pass
+
+
+def grid(n: int) -> list[float]:
+    if n == 1:
+        return [1.0]
+    return [round(0.5 * 4.0 ** (i / (n - 1)), 4) for i in range(n)]
+
+
+def default_manifest(plants: list[str], n: int) -> list[dict]:
+    runs = []
+    for p in plants:
+        runs.append({"plant": p, "k1": 1.0, "k2": 1.0, "f0": 1.0, "baseline": True, "seed": 1})
+        for k1 in grid(n):
+            for k2 in grid(n):
+                runs.append({"plant": p, "k1": k1, "k2": k2, "f0": 1.0, "baseline": False, "seed": 1})
+    return runs
+
+
+def read_manifest(path: Path) -> list[dict]:
+    runs = []
+    for lineno, line in enumerate(path.read_text().splitlines(), 1):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        where = f"{path}:{lineno}"
+        try:
+            r = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise ManifestError(f"{where}: not JSON ({e.msg})") from None
+        if not isinstance(r, dict) or "plant" not in r:
+            raise ManifestError(f"{where}: a run needs at least {{\"plant\": ...}}")
+        unknown = set(r) - KEYS
+        if unknown:
+            raise ManifestError(f"{where}: unknown key(s) {', '.join(sorted(unknown))} (known: {', '.join(sorted(KEYS))})")
+        for k in ("k1", "k2", "f0"):
+            v = r.get(k, 1.0)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0.01 <= v <= 100:
+                raise ManifestError(f"{where}: {k} must be a number in [0.01, 100] (got {v!r})")
+        if not (ROOT / r["plant"]).is_file() and not Path(r["plant"]).is_file():
+            raise ManifestError(f"{where}: plant config {r['plant']!r} not found")
+        runs.append({"plant": r["plant"], "k1": float(r.get("k1", 1.0)), "k2": float(r.get("k2", 1.0)),
+                     "f0": float(r.get("f0", 1.0)), "baseline": bool(r.get("baseline", False)),
+                     "seed": int(r.get("seed", 1))})
+    if not runs:
+        raise ManifestError(f"{path}: no runs")
+    return runs
+
+
+def run_one(tool: Path, run: dict, shifts: int) -> dict:
+    cmd = [str(tool), "--plant", run["plant"], "--k1", str(run["k1"]), "--k2", str(run["k2"]), "--f0", str(run["f0"]),
+           "--shifts", str(shifts), "--seed", str(run["seed"])]
+    if run["baseline"]:
+        cmd.append("--baseline")
+    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    if p.returncode != 0:
+        return {"error": (p.stderr or p.stdout).strip() or f"exit {p.returncode}", "run": run}
+    out = json.loads(p.stdout)
+    out["run"] = run
+    return out
+
+
+def progress(done: int, total: int, failed: int) -> None:
+    width = 40
+    fill = int(width * done / total)
+    sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {done}/{total}" + (f" ({failed} failed)" if failed else ""))
+    sys.stderr.flush()
+
+
+def plant_name(path: str) -> str:
+    return Path(path).stem
+
+
+def median(v):
+    return statistics.median(v) if v else None
+
+
+def summarise(results: list[dict]) -> dict:
+    plants: dict[str, dict] = {}
+    for r in results:
+        if "error" in r:
+            continue
+        name = plant_name(r["plant"])
+        p = plants.setdefault(name, {"adaptive": [], "baseline": []})
+        p["baseline" if r["strategy"] == "baseline" else "adaptive"].append(r)
+    summary = {}
+    for name, p in sorted(plants.items()):
+        ad = p["adaptive"]
+        conv = [r for r in ad if r["converged"]]
+        conv_truth = [r for r in ad if r["converged_truth"]]
+        n_conv = [r["shifts_to_converge"] for r in conv]
+        last = [r["shifts"][-1] for r in conv] if conv else []
+        k1 = [s["k1"] for s in last]
+        k2 = [s["k2"] for s in last]
+        f0_err = [abs(r["shifts"][-1]["f0_n"] - r["plant_f0_n"]) / r["plant_f0_n"] for r in ad if r["shifts"]]
+        det23 = [abs(s["det_err_t23_s"]) for r in ad for s in r["shifts"] if s["det_err_t23_s"] is not None]
+        det34 = [abs(s["det_err_t34_s"]) for r in ad for s in r["shifts"] if s["det_err_t34_s"] is not None]
+
+        def quality(runs, which):
+            vals = {}
+            for q in QUALITY:
+                v = []
+                for r in runs:
+                    shifts = [s for s in r["shifts"] if not s["aborted"] and s[q] is not None]
+                    if shifts:
+                        v.append((shifts[0] if which == "first" else shifts[-1])[q])
+                vals[q] = median(v)
+            return vals
+
+        summary[name] = {
+            "runs": len(ad),
+            "converged": len(conv),
+            "converged_against_truth": len(conv_truth),
+            "shifts_to_converge": {"median": median(n_conv), "max": max(n_conv) if n_conv else None},
+            "f0_error": {"median": median(f0_err), "max": max(f0_err) if f0_err else None},
+            "converged_k1_spread": (max(k1) / min(k1) - 1) if len(k1) > 1 else None,
+            "converged_k2_spread": (max(k2) / min(k2) - 1) if len(k2) > 1 else None,
+            "detection_abs_error_s": {
+                "t23_p50": median(det23), "t23_p95": sorted(det23)[int(0.95 * len(det23))] if det23 else None,
+                "t34_p50": median(det34), "t34_p95": sorted(det34)[int(0.95 * len(det34))] if det34 else None},
+            "quality": {"baseline": quality(p["baseline"], "last"), "adaptive_first": quality(ad, "first"),
+                        "adaptive_last": quality(ad, "last")},
+            "aborted_shifts": sum(s["aborted"] for r in ad for s in r["shifts"]),
+            "rejected_frames": sum(r["rejected_frames"] for r in ad + p["baseline"]),
+        }
+    return summary
+
+
+def fmt(v, scale=1.0, spec=".1f"):
+    return "-" if v is None else format(v * scale, spec)
+
+
+def report(summary: dict, failed: list[dict], shifts: int, wall_s: float) -> str:
+    lines = ["# Robustness campaign (thesis section 3.3.3)", "",
+             f"{sum(p['runs'] for p in summary.values())} adaptive runs of {shifts} shifts in {wall_s:.0f} s wall. "
+             "Converged: |e_t23| and |e_t34| (model minus detected) within 5 ms on 3 consecutive shifts; "
+             "'vs truth' applies the same rule to model minus the plant's truth.", "",
+             "| plant | runs | converged | % | vs truth | shifts (median / max) | F0 error median | K1 spread | K2 spread |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    nom = [p for n, p in summary.items() if n == "nominal"]
+    off = [p for n, p in summary.items() if n != "nominal"]
+    for name, p in summary.items():
+        pct = 100.0 * p["converged"] / p["runs"] if p["runs"] else 0
+        lines.append(f"| {name} | {p['runs']} | {p['converged']} | {pct:.0f} % | {p['converged_against_truth']} | "
+                     f"{fmt(p['shifts_to_converge']['median'], spec='.0f')} / {fmt(p['shifts_to_converge']['max'], spec='.0f')} | "
+                     f"{fmt(p['f0_error']['median'], 100)} % | {fmt(p['converged_k1_spread'], 100)} % | "
+                     f"{fmt(p['converged_k2_spread'], 100)} % |")
+    for label, group in (("nominal", nom), ("off-nominal", off)):
+        runs = sum(p["runs"] for p in group)
+        if runs:
+            c = sum(p["converged"] for p in group)
+            lines.append(f"\n{label}: {c}/{runs} converged ({100.0 * c / runs:.0f} %; thesis {100 * THESIS[label]:.0f} %)")
+    lines += ["", "## Detection against the plant's truth", "",
+              "| plant | t23 p50 | t23 p95 | t34 p50 | t34 p95 |", "|---|---|---|---|---|"]
+    for name, p in summary.items():
+        d = p["detection_abs_error_s"]
+        lines.append(f"| {name} | {fmt(d['t23_p50'], 1e3)} ms | {fmt(d['t23_p95'], 1e3)} ms | "
+                     f"{fmt(d['t34_p50'], 1e3)} ms | {fmt(d['t34_p95'], 1e3)} ms |")
+    lines += ["", "## Shift quality: calibrated baseline, first and last adaptive shift (medians)", "",
+              "| plant | strategy | shift time s | fill delay s | dip N m | peak N m | flare rad/s | energy J |",
+              "|---|---|---|---|---|---|---|---|"]
+    for name, p in summary.items():
+        for label, key in (("baseline", "baseline"), ("adaptive, first", "adaptive_first"), ("adaptive, last", "adaptive_last")):
+            q = p["quality"][key]
+            lines.append(f"| {name} | {label} | {fmt(q['shift_time_s'], spec='.3f')} | {fmt(q['fill_delay_s'], spec='.3f')} | "
+                         f"{fmt(q['torque_dip_nm'])} | {fmt(q['torque_peak_nm'])} | {fmt(q['turbine_flare_radps'])} | "
+                         f"{fmt(q['clutch_energy_j'], spec='.0f')} |")
+    if failed:
+        lines += ["", f"## {len(failed)} runs failed", ""] + [f"- {f['run']}: {f['error']}" for f in failed]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--manifest", type=Path, help="one run per line (JSON); default: the thesis's grid")
+    ap.add_argument("--plants", help="comma-separated plant configs for the default grid")
+    ap.add_argument("--grid", type=int, default=5, help="K1 x K2 grid size of the default manifest")
+    ap.add_argument("--shifts", type=int, default=30)
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", type=Path)
+    ap.add_argument("--build-dir", type=Path, default=ROOT / "build/default")
+    a = ap.parse_args()
+    if a.shifts < 1 or a.grid < 1 or a.jobs < 1:
+        ap.error("--shifts, --grid and --jobs must be positive")
+    tool = (a.build_dir / "controller/campaign_run").resolve()
+    if not tool.is_file():
+        print(f"hil campaign: {tool} not built (cmake --build --preset default)", file=sys.stderr)
+        return 1
+    try:
+        if a.manifest:
+            runs = read_manifest(a.manifest)
+        else:
+            plants = a.plants.split(",") if a.plants else DEFAULT_PLANTS
+            for p in plants:
+                if not (ROOT / p).is_file() and not Path(p).is_file():
+                    raise ManifestError(f"plant config {p!r} not found")
+            runs = default_manifest(plants, a.grid)
+    except (ManifestError, OSError) as e:
+        print(f"hil campaign: {e}", file=sys.stderr)
+        return 2
+
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = a.out or ROOT / "runs" / f"{stamp}-campaign"
+    n = 1
+    base = out
+    while out.exists():
+        out = Path(f"{base}-{n}")
+        n += 1
+    (out / "runs").mkdir(parents=True)
+    (out / "manifest.jsonl").write_text("".join(json.dumps(r) + "\n" for r in runs))
+    print(f"hil campaign: {len(runs)} runs of {a.shifts} shifts on {a.jobs} cores -> {out}")
+
+    start = datetime.datetime.now()
+    results: list[dict] = [None] * len(runs)  # type: ignore[list-item]
+    failed = []
+    with cf.ThreadPoolExecutor(max_workers=a.jobs) as pool:  # each job is its own process
+        futures = {pool.submit(run_one, tool, r, a.shifts): i for i, r in enumerate(runs)}
+        done = 0
+        for f in cf.as_completed(futures):
+            i = futures[f]
+            results[i] = f.result()
+            (out / "runs" / f"{i:04d}.json").write_text(json.dumps(results[i]) + "\n")
+            if "error" in results[i]:
+                failed.append(results[i])
+            done += 1
+            progress(done, len(runs), len(failed))
+    sys.stderr.write("\n")
+    wall = (datetime.datetime.now() - start).total_seconds()
+    summary = summarise(results)
+    (out / "summary.json").write_text(json.dumps({"shifts_per_run": a.shifts, "wall_s": wall, "failed_runs": len(failed),
+                                                  "plants": summary}, indent=1) + "\n")
+    text = report(summary, failed, a.shifts, wall)
+    (out / "report.md").write_text(text)
+    print(text)
+    print(f"hil campaign: report {out / 'report.md'}, summary {out / 'summary.json'}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

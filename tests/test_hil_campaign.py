@@ -1,0 +1,54 @@
+"""scripts/hil campaign on a tiny manifest: every run lands in the folder, the JSON
+summary counts add up, and a bad manifest is refused naming the line and the key."""
+import json
+import os
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+BUILD = Path(os.environ.get("CHIL_BUILD_DIR", ROOT / "build/default"))
+
+
+def campaign(tmp_path, manifest_lines, *extra):
+    m = tmp_path / "manifest.jsonl"
+    m.write_text("\n".join(manifest_lines) + "\n")
+    return subprocess.run([str(ROOT / "scripts/hil"), "campaign", "--manifest", str(m), "--shifts", "4", "--jobs", "2",
+                           "--out", str(tmp_path / "out"), "--build-dir", str(BUILD), *extra],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+
+
+def test_campaign_writes_runs_summary_and_report(tmp_path):
+    lines = ['{"plant": "plant_rt/config/nominal.toml", "k1": 0.5, "k2": 2.0}',
+             '# a comment line',
+             '{"plant": "plant_rt/config/offnominal/x_max_plus10.toml", "k1": 1.0, "k2": 1.0}',
+             '{"plant": "plant_rt/config/nominal.toml", "baseline": true}']
+    p = campaign(tmp_path, lines)
+    print(p.stdout[-2000:], p.stderr[-2000:])
+    assert p.returncode == 0, p.stderr
+    out = tmp_path / "out"
+    runs = sorted((out / "runs").glob("*.json"))
+    assert len(runs) == 3
+    first = json.loads(runs[0].read_text())
+    assert first["strategy"] == "adaptive" and len(first["shifts"]) == 4
+    # The initial condition reached the controller: the first shift's K1 is half the calibration's.
+    assert abs(first["shifts"][0]["k1"] / 1.76e-10 - 0.5) < 0.2
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s["plants"]) == {"nominal", "x_max_plus10"}
+    assert s["plants"]["nominal"]["runs"] == 1 and s["plants"]["x_max_plus10"]["runs"] == 1
+    for p_ in s["plants"].values():
+        assert 0 <= p_["converged"] <= p_["runs"]
+        assert p_["rejected_frames"] == 0
+    assert s["plants"]["nominal"]["quality"]["baseline"]["shift_time_s"] > 0.3
+    report = (out / "report.md").read_text()
+    assert "thesis 56 %" in report and "thesis 57 %" in report
+
+
+def test_bad_manifest_is_refused_with_line_and_key(tmp_path):
+    p = campaign(tmp_path, ['{"plant": "plant_rt/config/nominal.toml"}', '{"plant": "plant_rt/config/nominal.toml", "k3": 1}'])
+    assert p.returncode == 2
+    assert "manifest.jsonl:2" in p.stderr and "k3" in p.stderr
+    p = campaign(tmp_path, ['{"plant": "no/such.toml"}'])
+    assert p.returncode == 2 and "no/such.toml" in p.stderr and "not found" in p.stderr
+    p = campaign(tmp_path, ['{"plant": "plant_rt/config/nominal.toml", "k1": -1}'])
+    assert p.returncode == 2 and "k1" in p.stderr
+    assert not (tmp_path / "out").exists()  # nothing written for a refused manifest
