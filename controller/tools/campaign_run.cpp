@@ -37,6 +37,8 @@ int main(int argc, char** argv) {
   int shifts = 30, run = 3;
   uint64_t seed = 1;
   bool baseline = false;
+  controller::AdapterParams adapter;
+  std::string jacobian = "kalman";
   app.add_option("--plant", plant_cfg, "plant config (TOML)")->required()->check(CLI::ExistingFile);
   app.add_option("--k1", k1_scale, "initial K1 (fill) as a multiple of the calibration")->check(CLI::Range(0.01, 100.0));
   app.add_option("--k2", k2_scale, "initial K2 (fill) as a multiple of the calibration")->check(CLI::Range(0.01, 100.0));
@@ -46,6 +48,12 @@ int main(int argc, char** argv) {
   app.add_option("--tolerance", tol_s, "convergence: |e_t23|, |e_t34| at most this (s)")->check(CLI::PositiveNumber);
   app.add_option("--consecutive", run, "convergence: on this many consecutive shifts")->check(CLI::Range(1, 1000));
   app.add_flag("--baseline", baseline, "the calibrated fixed strategy (no learning) instead");
+  app.add_option("--adapt-every", adapter.every_n_shifts, "theta0 update every n shifts (mean error of the n)")
+      ->check(CLI::Range(1, 100));
+  app.add_option("--jacobian", jacobian, "Jacobian learner")->check(CLI::IsMember({"kalman", "rls", "lms"}));
+  app.add_option("--damping", adapter.damping, "lambda of the damped step (3.26)")->check(CLI::NonNegativeNumber);
+  app.add_option("--max-step", adapter.max_step, "largest theta0 step per update, relative")->check(CLI::PositiveNumber);
+  app.add_flag("--identify-f0", adapter.identify_f0, "F0 from the inertia phase (beyond the thesis)");
   CLI11_PARSE(app, argc, argv);
 
   harness::ClosedLoopConfig cfg;
@@ -68,7 +76,10 @@ int main(int argc, char** argv) {
   } else {
     // The adapter's u is relative to the calibration, so its bounds stay the physical ones
     // whatever the initial condition.
-    auto hook = harness::learning_hook(controller::AdapterParams{}, &log);
+    adapter.jacobian.method = jacobian == "rls"   ? controller::JacobianMethod::kRls
+                              : jacobian == "lms" ? controller::JacobianMethod::kLms
+                                                  : controller::JacobianMethod::kKalman;
+    auto hook = harness::learning_hook(adapter, &log);
     cfg.after_shift = [hook, calibration](const harness::ShiftRecord& r, controller::ControllerState& cs,
                                           controller::ControllerParams& cp) {
       (void)calibration;
