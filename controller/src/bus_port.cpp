@@ -42,6 +42,9 @@ int ControllerBusPort::poll(std::chrono::nanoseconds wait, int64_t now_ns) {
         break;
       default: ++unknown_; break;
     }
+    // One plant period at a time (TCM_TorqueObs closes it): the controller steps once per
+    // period even when frames queue up (a slow wake-up, a replayed log).
+    if (periods > 0) break;
   }
   return periods;
 }

@@ -55,11 +55,68 @@ void finish(ControllerState& s, const ControllerInputs& in, bool aborted, const 
   s.phase_start_s = in.t_s;
 }
 
+// The fault bits of this tick's inputs (TCU_Status.FaultFlags); latched bits are kept.
+uint16_t judge_inputs(ControllerState& s, const ControllerInputs& in, const ControllerParams& p) {
+  uint16_t faults = 0;
+  if (!in.speeds_fresh) faults |= fault::kSpeedsStale;
+  if (!in.observer_fresh) faults |= fault::kObserverStale;
+  if (!in.engine_fresh) faults |= fault::kEngineStale;
+  if (!in.status_fresh) faults |= fault::kStatusStale;
+  if (in.observer_fresh && !in.observer_valid) faults |= fault::kObserverInvalid;
+  const uint64_t new_corrupt = in.corrupt_frames - std::min(in.corrupt_frames, s.corrupt_seen);
+  s.corrupt_seen = in.corrupt_frames;
+  if (new_corrupt >= p.corrupt_burst) faults |= fault::kCorruptFrames;
+  s.faults = faults | (s.faults & (fault::kStoreRefused | fault::kShiftTimeout));
+  return faults;
+}
+
+// A shift in progress is abandoned to the safe state on stale, missing or corrupt input.
+void abort_on_bad_input(ControllerState& s, const ControllerInputs& in, uint16_t faults, const ControllerParams& p) {
+  if (!shifting(s.phase)) return;
+  std::string why;
+  if (!in.speeds_fresh) why = "stale or missing TCM_Speeds";
+  else if (!in.observer_fresh) why = "stale or missing TCM_TorqueObs";
+  else if (!in.engine_fresh) why = "stale or missing ECM_Engine";
+  else if (faults & fault::kCorruptFrames) why = "burst of corrupt frames";
+  else if (!in.observer_valid && s.phase < Phase::kInertia) why = "torque observer not valid";
+  else if (in.t_s - s.current.start_s > p.max_shift_s) {
+    why = "shift did not lock up in time";
+    s.faults |= fault::kShiftTimeout;
+  }
+  if (!why.empty()) finish(s, in, true, why);
+}
+
+ControllerOutputs outputs_of(const ControllerState& s) {
+  ControllerOutputs out;
+  out.onc_pa = s.onc_cmd_pa;
+  out.ofg_pa = s.ofg_cmd_pa;
+  out.phase = s.phase;
+  out.region = s.est.region;
+  out.faults = s.faults;
+  out.current_gear = s.phase == Phase::kSettle ? 2 : 1;
+  out.target_gear = shifting(s.phase) || s.phase == Phase::kSettle ? 2 : 1;
+  return out;
+}
+
 }  // namespace
 
 ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in, const ControllerParams& p) {
   const double dt = p.dt_s;
   s.summary_ready = false;
+  // Time is the plant's (its periods): a call at a time already seen (the TCU's watchdog
+  // while no frame arrives) only judges the inputs and may abandon the shift; every
+  // dynamic state advances once per period, so a replayed bus log reproduces the trace.
+  if (s.time_seen && in.t_s <= s.last_t_s) {
+    const uint16_t faults = judge_inputs(s, in, p);
+    abort_on_bad_input(s, in, faults, p);
+    if (s.phase == Phase::kAborted) {
+      s.onc_cmd_pa = 0;
+      s.ofg_cmd_pa = p.line_pa;
+    }
+    return outputs_of(s);
+  }
+  s.time_seen = true;
+  s.last_t_s = in.t_s;
   // Accelerations from the speeds for the inertia terms of the torque estimate: a filtered
   // derivative (40 ms), since the edge-timed speeds are noisy tick to tick.
   if (in.speeds_fresh) {
@@ -74,16 +131,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       s.a_o_slow += dt / p.turbine_torque_tau_s * (s.a_o - s.a_o_slow);
     }
   }
-  uint16_t faults = 0;
-  if (!in.speeds_fresh) faults |= fault::kSpeedsStale;
-  if (!in.observer_fresh) faults |= fault::kObserverStale;
-  if (!in.engine_fresh) faults |= fault::kEngineStale;
-  if (!in.status_fresh) faults |= fault::kStatusStale;
-  if (in.observer_fresh && !in.observer_valid) faults |= fault::kObserverInvalid;
-  const uint64_t new_corrupt = in.corrupt_frames - std::min(in.corrupt_frames, s.corrupt_seen);
-  s.corrupt_seen = in.corrupt_frames;
-  if (new_corrupt >= p.corrupt_burst) faults |= fault::kCorruptFrames;
-  s.faults = faults | (s.faults & (fault::kStoreRefused | fault::kShiftTimeout));
+  const uint16_t faults = judge_inputs(s, in, p);
 
   // The bench resets the vehicle to 1st between shifts: start over.
   if (in.sequence_reset) {
@@ -138,19 +186,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
   }
   s.onc_torque_est_nm = s.onc_torque_raw_nm - s.tare_nm;
 
-  if (shifting(s.phase)) {
-    std::string why;
-    if (!in.speeds_fresh) why = "stale or missing TCM_Speeds";
-    else if (!in.observer_fresh) why = "stale or missing TCM_TorqueObs";
-    else if (!in.engine_fresh) why = "stale or missing ECM_Engine";
-    else if (faults & fault::kCorruptFrames) why = "burst of corrupt frames";
-    else if (!in.observer_valid && s.phase < Phase::kInertia) why = "torque observer not valid";
-    else if (in.t_s - s.current.start_s > p.max_shift_s) {
-      why = "shift did not lock up in time";
-      s.faults |= fault::kShiftTimeout;
-    }
-    if (!why.empty()) finish(s, in, true, why);
-  }
+  abort_on_bad_input(s, in, faults, p);
 
   const DrivelineCalibration& d = p.driveline;
   const double v_mps = in.output_radps / p.final_drive * p.wheel_radius_m;
@@ -272,15 +308,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     const double slip = in.turbine_radps - d.ratio_2 * in.output_radps;
     m.clutch_energy_j += std::max(0.0, s.onc_torque_est_nm) * std::max(0.0, slip) * dt;
   }
-  ControllerOutputs out;
-  out.onc_pa = s.onc_cmd_pa;
-  out.ofg_pa = s.ofg_cmd_pa;
-  out.phase = s.phase;
-  out.region = s.est.region;
-  out.faults = s.faults;
-  out.current_gear = s.phase == Phase::kSettle ? 2 : 1;
-  out.target_gear = shifting(s.phase) || s.phase == Phase::kSettle ? 2 : 1;
-  return out;
+  return outputs_of(s);
 }
 
 }  // namespace clutch_hil::controller

@@ -94,3 +94,25 @@ TEST(Sequencer, NoShiftWithoutFreshInputs) {
     EXPECT_EQ(controller_step(s, in, p).phase, Phase::kIdle);
   }
 }
+
+// The watchdog calls the controller while no plant period arrives: at a time already
+// seen nothing advances (so a replayed log gives the same trace), but stale inputs
+// still abandon the shift.
+TEST(Sequencer, ACallWithoutNewTimeOnlyJudgesTheInputs) {
+  ControllerParams p;
+  double t = 0;
+  ControllerState s = started(p, t);
+  controller_step(s, cruising(t), p);
+  const EstimatorState est = s.est;
+  const size_t cmds = s.current.onc_cmd_pa.size();
+  EXPECT_EQ(controller_step(s, cruising(t), p).phase, Phase::kBoost);
+  EXPECT_EQ(s.est.x_m, est.x_m);
+  EXPECT_EQ(s.est.region1_elapsed_s, est.region1_elapsed_s);
+  EXPECT_EQ(s.current.onc_cmd_pa.size(), cmds);
+  ControllerInputs stale = cruising(t);
+  stale.observer_fresh = false;
+  const auto out = controller_step(s, stale, p);
+  EXPECT_EQ(out.phase, Phase::kAborted);
+  EXPECT_EQ(out.onc_pa, 0.0);
+  EXPECT_EQ(s.current.abort_reason, "stale or missing TCM_TorqueObs");
+}

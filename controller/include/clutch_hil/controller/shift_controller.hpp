@@ -112,6 +112,8 @@ struct ControllerState {
   uint16_t faults = 0;
   uint64_t corrupt_seen = 0;
   bool armed = true;                    // a shift may start (after a reset)
+  bool time_seen = false;               // last_t_s holds the newest input time
+  double last_t_s = 0;
   int shift_index = 0;
   ShiftSummary current;
   bool summary_ready = false;           // a shift ended this tick: `current` holds it
