@@ -68,3 +68,4 @@ gtest_discover_tests(closed_loop_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 
 add_pytest(py_controller_process controller/test_controller_process.py integration)
 add_pytest(py_hil_demo test_hil_demo.py integration)
 add_pytest(py_hil_campaign test_hil_campaign.py integration)
+add_pytest(py_hil_vcan test_hil_vcan.py vcan)

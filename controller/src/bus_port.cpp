@@ -12,7 +12,7 @@ namespace {
 constexpr double kRpmToRadps = 2.0 * 3.14159265358979323846 / 60.0;
 }
 
-ControllerBusPort::ControllerBusPort(proto::Transport* bus) : bus_(bus) {
+ControllerBusPort::ControllerBusPort(proto::Transport* bus, PortClock clock) : bus_(bus), clock_(clock) {
   bus_->set_filters({{proto::TcmSpeeds::kId, 0x7FF}, {proto::TcmTorqueObs::kId, 0x7FF}, {proto::EcmEngine::kId, 0x7FF},
                      {proto::PlantStatus::kId, 0x7FF}});
 }
@@ -26,7 +26,9 @@ int ControllerBusPort::poll(std::chrono::nanoseconds wait, int64_t now_ns) {
     if (st != proto::IoStatus::kOk)
       throw std::runtime_error(fmt::format("CAN receive on {}: {} {}", bus_->describe(), proto::to_string(st), bus_->last_error()));
     wait = std::chrono::nanoseconds(0);
-    const int64_t now = std::max(now_ns, tf.timestamp_ns);
+    if (clock_ == PortClock::kPlantPeriods)  // the period this frame belongs to
+      tf.timestamp_ns = plant_time_ns() + int64_t{proto::TcmTorqueObs::kCycleTime_ms} * 1'000'000;
+    const int64_t now = clock_ == PortClock::kPlantPeriods ? tf.timestamp_ns : std::max(now_ns, tf.timestamp_ns);
     switch (tf.frame.id) {
       case proto::TcmSpeeds::kId: speeds_.on_frame(tf.frame, tf.timestamp_ns, now); break;
       case proto::EcmEngine::kId: engine_.on_frame(tf.frame, tf.timestamp_ns, now); break;

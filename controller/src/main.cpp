@@ -2,10 +2,11 @@
 // same binary points at vcan0, at a socketcand bus or at a real transmission's can0.
 //
 //   controller [--config FILE] --can SPEC [--lcm URL] [--store FILE] [--baseline]
-//              [--listen-only] [--duration S]
+//              [--listen-only] [--lockstep] [--duration S]
 //
-// It ticks on each TCM_TorqueObs (the frame that closes a plant period), or after 20 ms
-// without one (then with stale inputs: the sequencer goes to its safe state), answers
+// It ticks on each TCM_TorqueObs (the frame that closes a plant period), or, in real time,
+// after 20 ms without one (then with stale inputs: the sequencer goes to its safe state;
+// with --lockstep frame ages are judged in the plant's time instead), answers
 // with TCU_VfsCmd (echoing the plant time, which lockstep plants wait for) and sends
 // TCU_Status every 10 ms. Per tick it publishes the estimator state on LCM, per shift a
 // summary; the learned state is loaded at start and saved after every shift.
@@ -122,7 +123,7 @@ ctl::LearnedState learned_of(const ctl::ControllerParams& p, const ctl::Controll
 int main(int argc, char** argv) {
   CLI::App app{"clutch-hil controller (TCU): adaptive clutch-fill control over CAN"};
   std::string config_path, can_spec, lcm_url, store_path;
-  bool baseline = false, listen_only = false, no_adapt = false;
+  bool baseline = false, listen_only = false, no_adapt = false, lockstep = false;
   int adapt_every = 1;
   std::string jacobian_method = "kalman";
   double duration_s = 0, idle_timeout_s = 0;
@@ -132,6 +133,9 @@ int main(int argc, char** argv) {
   app.add_option("--store", store_path, "learned-state file (loaded at start, saved after each shift)");
   app.add_flag("--baseline", baseline, "the calibrated fixed strategy instead of the adaptive one");
   app.add_flag("--listen-only", listen_only, "never transmit (replay of a recorded bus)");
+  app.add_flag("--lockstep", lockstep,
+               "the plant waits for each answer: time is the plant's alone (frame ages judged in plant time, no "
+               "wall-clock watchdog); also for replaying a lockstep run's log");
   app.add_flag("--no-adapt", no_adapt, "keep theta0 (K1, K2, F0) fixed; theta1 still learns");
   app.add_option("--adapt-every", adapt_every, "update theta0 every N shifts")->check(CLI::PositiveNumber);
   app.add_option("--jacobian", jacobian_method, "Jacobian learner")->check(CLI::IsMember({"kalman", "rls", "lms"}));
@@ -187,7 +191,7 @@ int main(int argc, char** argv) {
   }
 
   try {
-    ctl::ControllerBusPort port(bus.get());
+    ctl::ControllerBusPort port(bus.get(), lockstep ? ctl::PortClock::kPlantPeriods : ctl::PortClock::kTransport);
     fmt::print(stderr, "controller: on {}, strategy {}{}\n", bus->describe(), params.shaper.adaptive ? "adaptive" : "calibrated baseline",
                listen_only ? ", listen-only" : "");
     int64_t ticks = 0, shifts = 0, aborted = 0;
@@ -203,7 +207,9 @@ int main(int argc, char** argv) {
         fmt::print(stderr, "controller: no plant period for {} s: stopping\n", idle_timeout_s);
         break;
       }
-      const bool watchdog = std::chrono::steady_clock::now() - last_tick > std::chrono::milliseconds(20);
+      // Real time: a tick at least every 20 ms even without frames, so a silent plant is
+      // noticed (stale inputs: safe state). In lockstep the plant's time stands still then.
+      const bool watchdog = !lockstep && std::chrono::steady_clock::now() - last_tick > std::chrono::milliseconds(20);
       if (periods == 0 && !watchdog) continue;
       last_tick = std::chrono::steady_clock::now();
       // A plant period repeated by a lockstep plant (its answer got lost): answer again
@@ -213,7 +219,7 @@ int main(int argc, char** argv) {
         continue;
       }
       last_plant_time_s = port.plant_time_s();
-      const int64_t now = bus->now_ns();
+      const int64_t now = lockstep ? port.plant_time_ns() : bus->now_ns();
       const ctl::ControllerInputs in = port.inputs(now, port.plant_time_s());
       const ctl::ControllerOutputs out = ctl::controller_step(state, in, params);
       last_out = out;
@@ -318,8 +324,8 @@ int main(int argc, char** argv) {
       plant_done = port.sequence_done();
     }
     const auto c = port.counters();
-    fmt::print(stderr, "controller: {} ticks, {} shifts ({} aborted); frames accepted {}, rejected {}", ticks, shifts, aborted,
-               c.accepted, c.rejected_total());
+    fmt::print(stderr, "controller: {} ticks, {} shifts ({} aborted); frames accepted {}, rejected {}, dropped {}", ticks,
+               shifts, aborted, c.accepted, c.rejected_total(), bus->dropped_frames());
     for (int i = 1; i < proto::kDecodeErrorCount; ++i)
       if (c.rejected[static_cast<size_t>(i)])
         fmt::print(stderr, " {}={}", proto::to_string(static_cast<proto::DecodeError>(i)), c.rejected[static_cast<size_t>(i)]);

@@ -34,6 +34,13 @@ SocketCanTransport::SocketCanTransport(std::string interface_name) : ifname_(std
   }
   const int on = 1;
   ::setsockopt(fd_, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof on);
+  ::setsockopt(fd_, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on);
+  // A deep receive queue (the default holds a few hundred frames, under 0.1 s of this bus):
+  // a descheduled reader, or a log replayed faster than it was recorded, must not lose
+  // frames. SO_RCVBUFFORCE passes rmem_max when privileged; otherwise as much as allowed.
+  const int rcvbuf = 4 << 20;
+  if (::setsockopt(fd_, SOL_SOCKET, SO_RCVBUFFORCE, &rcvbuf, sizeof rcvbuf) < 0)
+    ::setsockopt(fd_, SOL_SOCKET, SO_RCVBUF, &rcvbuf, sizeof rcvbuf);
   sockaddr_can addr{};
   addr.can_family = AF_CAN;
   addr.can_ifindex = static_cast<int>(index);
@@ -65,7 +72,7 @@ IoStatus SocketCanTransport::receive(TimedFrame& out, std::chrono::nanoseconds t
   for (;;) {
     can_frame f{};
     iovec iov{&f, sizeof f};
-    alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec))];
+    alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(uint32_t))];
     msghdr msg{};
     msg.msg_iov = &iov;
     msg.msg_iovlen = 1;
@@ -87,6 +94,10 @@ IoStatus SocketCanTransport::receive(TimedFrame& out, std::chrono::nanoseconds t
           std::memcpy(&ts, CMSG_DATA(c), sizeof ts);
           out.timestamp_ns = int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
           out.source = TimestampSource::kKernel;
+        } else if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
+          uint32_t drops;
+          std::memcpy(&drops, CMSG_DATA(c), sizeof drops);
+          dropped_ = drops;  // cumulative since the socket was opened
         }
       }
       return IoStatus::kOk;

@@ -26,7 +26,7 @@ def hil_run(bus, tmp_path, store, shifts=2, tag="a"):
     plant = subprocess.Popen([PLANT, "--config", str(cfg), "--mode", "lockstep", "--can", bus], stderr=subprocess.PIPE,
                              text=True)
     time.sleep(0.2)
-    ctl = subprocess.run([CTL, "--can", bus, "--store", str(store), "--lcm", f"file://{log}?mode=w",
+    ctl = subprocess.run([CTL, "--can", bus, "--lockstep", "--store", str(store), "--lcm", f"file://{log}?mode=w",
                           "--idle-timeout", "10"], capture_output=True, text=True, timeout=300)
     _, perr = plant.communicate(timeout=300)
     assert plant.returncode == 0, perr

@@ -19,10 +19,13 @@ class SocketCanTransport final : public Transport {
   std::string channel() const override { return ifname_; }
   std::string describe() const override { return "socketcan:" + ifname_; }
   int fd() const { return fd_; }
+  // The kernel's count of frames dropped on this socket's full receive queue (SO_RXQ_OVFL).
+  uint64_t dropped_frames() const override { return dropped_; }
 
  private:
   std::string ifname_;
   int fd_ = -1;
+  uint64_t dropped_ = 0;
 };
 
 }  // namespace clutch_hil::protocol

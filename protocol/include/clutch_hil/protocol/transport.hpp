@@ -58,6 +58,9 @@ class Transport {
   virtual std::string channel() const = 0;
   virtual std::string describe() const = 0;
   virtual std::string last_error() const { return last_error_; }
+  // Frames the transport knows were lost before they could be read (a receive queue that
+  // overflowed while the process was descheduled); 0 where it cannot tell.
+  virtual uint64_t dropped_frames() const { return 0; }
   // Now, on the clock of this transport's receive timestamps (CLOCK_REALTIME for real
   // buses; the owner's clock for the memory bus), for judging the age of frames.
   virtual int64_t now_ns() const;

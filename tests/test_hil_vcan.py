@@ -1,0 +1,102 @@
+"""The real plant_rt and controller binaries on a real vcan0 (label vcan: in the VM where
+the host kernel has no CAN), recorded with candump, in lockstep (the VM emulates its CPU,
+too slow and irregular for a 2 ms real-time plant: 40 % late ticks were measured there;
+real time over the host's hub is tests/test_hil_realtime.py):
+
+- several shifts from a far-off theta0: the controller learns (the errors shrink) and
+  neither process rejects a frame;
+- the candump log replayed with canplayer into a fresh controller in listen-only mode
+  reproduces the live controller's estimator trace, state for state.
+"""
+import pathlib
+import re
+import subprocess
+import sys
+import time
+
+import lcm
+
+from clutch_hil import estimator_state_t, shift_summary_t
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from conftest import BUILD, SOURCE  # noqa: E402
+
+PLANT = str(BUILD / "plant_rt" / "plant_rt")
+CTL = str(BUILD / "controller" / "controller")
+OFFNOMINAL = SOURCE / "plant_rt" / "config" / "offnominal" / "x_max_plus10.toml"
+
+
+def plant_config(tmp_path, shifts):
+    cfg = tmp_path / "plant.toml"
+    cfg.write_text(OFFNOMINAL.read_text() + f"\n[sequence]\nrepetitions = {shifts}\n")
+    return cfg
+
+
+def controller_config(tmp_path, k1_scale, k2_scale):
+    cfg = tmp_path / "controller.toml"
+    cfg.write_text(f"[model]\nk1_fill = {1.76e-10 * k1_scale}\nk2_fill = {1.01e-7 * k2_scale}\n")
+    return cfg
+
+
+def run_on_vcan(tmp_path, mode, shifts, ctl_cfg, tag):
+    log = tmp_path / f"{tag}.candump"
+    lcmlog = tmp_path / f"{tag}.lcmlog"
+    with open(log, "w") as f:
+        # -r: a deep receive queue, so candump writing to a slow (9p) disk loses nothing.
+        dump = subprocess.Popen(["candump", "-r", "8388608", "-L", "vcan0"], stdout=f)
+        time.sleep(0.5)
+        plant = subprocess.Popen([PLANT, "--config", str(plant_config(tmp_path, shifts)), "--mode", mode, "--can", "vcan0"],
+                                 stderr=subprocess.PIPE, text=True)
+        ctl = subprocess.run([CTL, "--config", str(ctl_cfg), "--can", "vcan0", "--lcm", f"file://{lcmlog}?mode=w",
+                              "--idle-timeout", "10"] + (["--lockstep"] if mode == "lockstep" else []), capture_output=True, text=True, timeout=900)
+        _, perr = plant.communicate(timeout=900)
+        time.sleep(0.3)
+        dump.terminate()
+        dump.wait(timeout=10)
+    print(ctl.stdout, ctl.stderr, perr)
+    assert plant.returncode == 0, perr
+    assert ctl.returncode == 0, ctl.stderr
+    return ctl, perr, log, lcmlog
+
+
+def estimator_trace(lcmlog):
+    return [estimator_state_t.decode(e.data) for e in lcm.EventLog(str(lcmlog), "r") if e.channel == "ESTIMATOR_STATE"]
+
+
+def test_lockstep_on_vcan_the_controller_learns(tmp_path):
+    ctl, perr, _, lcmlog = run_on_vcan(tmp_path, "lockstep", 5, controller_config(tmp_path, 0.5, 2.0), "lockstep")
+    assert "rejected 0" in ctl.stderr and "rejected 0" in perr
+    sums = [shift_summary_t.decode(e.data) for e in lcm.EventLog(str(lcmlog), "r") if e.channel == "SHIFT_SUMMARY"]
+    assert len(sums) == 5 and not any(s.aborted for s in sums), ctl.stdout
+    first = abs(sums[0].e_t23_s) + abs(sums[0].e_t34_s)
+    last = min(abs(s.e_t23_s) + abs(s.e_t34_s) for s in sums[-2:])
+    print(f"|e_t23| + |e_t34|: first shift {first * 1e3:.0f} ms, best of the last two {last * 1e3:.0f} ms")
+    assert first > 0.040  # the far-off theta0 is visible
+    assert last < 0.6 * first
+
+
+def test_a_replay_with_canplayer_reproduces_the_estimator_trace(tmp_path):
+    cfg = controller_config(tmp_path, 1.0, 1.0)
+    ctl, perr, log, live = run_on_vcan(tmp_path, "lockstep", 2, cfg, "live")
+    assert "rejected 0" in ctl.stderr and "rejected 0" in perr
+    assert len(re.findall(r"^shift +\d+: ", ctl.stdout, re.M)) == 2, ctl.stdout
+    # The recorded bus into a fresh controller that never transmits.
+    replay_log = tmp_path / "replay.lcmlog"
+    listener = subprocess.Popen([CTL, "--config", str(cfg), "--can", "vcan0", "--listen-only", "--lockstep", "--idle-timeout", "5",
+                                 "--lcm", f"file://{replay_log}?mode=w"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+    time.sleep(0.5)
+    player = subprocess.run(["canplayer", "-I", str(log)], capture_output=True, text=True, timeout=600)
+    out, err = listener.communicate(timeout=120)
+    print(out, err)
+    assert player.returncode == 0, player.stderr
+    assert listener.returncode == 0, err
+    assert "listen-only" in err and "rejected 0, dropped 0" in err
+    a = {s.plant_time_us: s for s in estimator_trace(live)}
+    b = {s.plant_time_us: s for s in estimator_trace(replay_log)}
+    common = sorted(set(a) & set(b))
+    assert len(common) > 0.99 * len(a), (len(common), len(a), len(b))
+    differ = [t for t in common if (a[t].x_hat_m, a[t].p_hat_pa, a[t].region, a[t].onc_cmd_pa, a[t].shift_phase)
+              != (b[t].x_hat_m, b[t].p_hat_pa, b[t].region, b[t].onc_cmd_pa, b[t].shift_phase)]
+    print(f"replay: {len(common)} estimator states matched by plant time, {len(differ)} differ")
+    assert not differ, [(t, a[t].x_hat_m, b[t].x_hat_m) for t in differ[:5]]
