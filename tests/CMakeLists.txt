@@ -69,3 +69,4 @@ add_pytest(py_controller_process controller/test_controller_process.py integrati
 add_pytest(py_hil_demo test_hil_demo.py integration)
 add_pytest(py_hil_campaign test_hil_campaign.py integration)
 add_pytest(py_hil_vcan test_hil_vcan.py vcan)
+add_pytest(py_hil_hub test_hil_hub.py integration)
