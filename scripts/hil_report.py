@@ -81,6 +81,39 @@ def plot_shift(truth, est, window, title, path):
     return True
 
 
+UNITS = (("_pa", "Pa"), ("_nm", "N m"), ("_radps", "rad/s"), ("_radps2", "rad/s^2"), ("_us", "us"), ("_s", "s"),
+         ("_m", "m"), ("_j", "J"), ("_n", "N"), ("_c", "degC"), ("_mps", "m/s"))
+
+
+def write_mf4(path, groups):
+    """Every numeric field of every trace into one MF4 (ASAM MDF 4.10) file for automotive
+    measurement tools: one channel group per LCM type, on its plant-time axis (s), with
+    the unit taken from the field's name suffix."""
+    import numpy as np
+    from asammdf import MDF, Signal
+    mdf = MDF(version="4.10")
+    for name, msgs in groups:
+        if not msgs:
+            continue
+        m0 = msgs[0]
+        tkey = next((k for k in ("sim_time_us", "plant_time_us") if hasattr(m0, k)), "utime")
+        t = np.array([getattr(m, tkey) for m in msgs], dtype=float) * 1e-6
+        signals = []
+        for k in m0.__slots__:
+            v = getattr(m0, k)
+            if isinstance(v, (str, bytes)):
+                continue
+            unit = next((u for suffix, u in UNITS if k.endswith(suffix)), "")
+            if isinstance(v, (list, tuple)):
+                flat = [np.ravel(np.array(getattr(m, k), dtype=float)) for m in msgs]
+                for i in range(len(flat[0])):
+                    signals.append(Signal(np.array([f[i] for f in flat]), t, name=f"{name}.{k}[{i}]", unit=unit))
+            else:
+                signals.append(Signal(np.array([float(getattr(m, k)) for m in msgs]), t, name=f"{name}.{k}", unit=unit))
+        mdf.append(signals, acq_name=name, comment=f"clutch-hil LCM {name}, time axis {tkey}")
+    mdf.save(path, overwrite=True)
+
+
 def write_csv(path, msgs):
     """Every field of every message, one row each (arrays flattened), for spreadsheets."""
     import csv
@@ -192,8 +225,12 @@ def main():
     for name, msgs in (("plant_truth.csv", truth), ("estimator_state.csv", est), ("shift_summary.csv", sums),
                        ("adaptation.csv", ctl["ADAPTATION"]), ("plant_timing.csv", plant["PLANT_TIMING"])):
         write_csv(os.path.join(run, name), msgs)
+    traces = (("plant_truth", truth), ("estimator_state", est), ("shift_summary", sums),
+              ("adaptation", ctl["ADAPTATION"]), ("plant_timing", plant["PLANT_TIMING"]))
+    write_mf4(os.path.join(run, "traces.mf4"), traces)
     lines += ["", "CSV exports of every trace: plant_truth.csv, estimator_state.csv, shift_summary.csv, "
-              "adaptation.csv, plant_timing.csv."]
+              "adaptation.csv, plant_timing.csv; all of them in one MF4 file (ASAM MDF 4.10, one channel group "
+              "per trace, plant-time axis): traces.mf4."]
     with open(os.path.join(run, "report.md"), "w") as f:
         f.write("\n".join(lines) + "\n")
 

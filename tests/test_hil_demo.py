@@ -21,6 +21,12 @@ def test_hil_demo_writes_a_run_folder_with_a_report(tmp_path):
     for f in ["plant.lcmlog", "controller.lcmlog", "candump.log", "learned.json", "plant_effective.toml", "report.md",
               "shift_first.png", "learning.png", "plant_truth.csv", "estimator_state.csv", "shift_summary.csv"]:
         assert (out / f).exists(), f
+    # The MF4 export opens with asammdf, channels named per trace with SI units.
+    from asammdf import MDF
+    mdf = MDF(str(out / "traces.mf4"))
+    p = mdf.get("plant_truth.onc_chamber_pa")
+    assert p.unit == "Pa" and len(p.samples) > 1000 and p.samples.max() > 5e5
+    assert mdf.get("estimator_state.x_hat_m").unit == "m"
     header = (out / "plant_truth.csv").read_text().splitlines()[0]
     assert header.startswith("utime,sim_time_us,") and "onc_chamber_pa" in header
     report = (out / "report.md").read_text()
