@@ -3,7 +3,8 @@
 
     scripts/hil_report.py RUN_DIR
 
-Reads plant.lcmlog (PLANT_TRUTH, PLANT_TIMING), controller.lcmlog (ESTIMATOR_STATE,
+Reads hil.lcmlog (lcm-logger, both processes) or else plant.lcmlog (PLANT_TRUTH,
+PLANT_TIMING) and controller.lcmlog (ESTIMATOR_STATE,
 SHIFT_SUMMARY, ADAPTATION) and candump.log (can-utils format); writes report.md with PNG
 figures beside it and prints the per-shift summary table."""
 import collections
@@ -147,11 +148,16 @@ def main():
     if len(sys.argv) != 2 or not os.path.isdir(sys.argv[1]):
         sys.exit("usage: hil_report.py RUN_DIR")
     run = sys.argv[1]
-    plant = read(os.path.join(run, "plant.lcmlog"))
-    ctl = read(os.path.join(run, "controller.lcmlog"))
+    # One log from lcm-logger (both processes), or one per process where no private
+    # network namespace was available for LCM multicast.
+    if os.path.exists(os.path.join(run, "hil.lcmlog")):
+        plant = ctl = read(os.path.join(run, "hil.lcmlog"))
+    else:
+        plant = read(os.path.join(run, "plant.lcmlog"))
+        ctl = read(os.path.join(run, "controller.lcmlog"))
     truth, est, sums = plant["PLANT_TRUTH"], ctl["ESTIMATOR_STATE"], ctl["SHIFT_SUMMARY"]
     if not sums:
-        sys.exit(f"hil_report: no shift summaries in {run}/controller.lcmlog")
+        sys.exit(f"hil_report: no shift summaries in the LCM log(s) of {run}")
     lines = [f"# HIL run {os.path.basename(os.path.abspath(run))}", ""]
     # Per shift
     header = f"{'shift':>5} {'ok':>3} {'e_t23 ms':>9} {'e_t34 ms':>9} {'K1':>9} {'K2':>9} {'F0 N':>7} {'P_s kPa':>8} " \
@@ -225,6 +231,8 @@ def main():
     for name, msgs in (("plant_truth.csv", truth), ("estimator_state.csv", est), ("shift_summary.csv", sums),
                        ("adaptation.csv", ctl["ADAPTATION"]), ("plant_timing.csv", plant["PLANT_TIMING"])):
         write_csv(os.path.join(run, name), msgs)
+    counts = ", ".join(f"{k} {len(v)}" for k, v in sorted({**plant, **ctl}.items()))
+    lines += ["", f"LCM messages in the log(s): {counts}."]
     traces = (("plant_truth", truth), ("estimator_state", est), ("shift_summary", sums),
               ("adaptation", ctl["ADAPTATION"]), ("plant_timing", plant["PLANT_TIMING"]))
     write_mf4(os.path.join(run, "traces.mf4"), traces)

@@ -18,7 +18,12 @@ def test_hil_demo_writes_a_run_folder_with_a_report(tmp_path):
     assert r.returncode == 0
     assert "hil: bus" in r.stdout
     assert r.stdout.count(": ok t23 model") == 2
-    for f in ["plant.lcmlog", "controller.lcmlog", "candump.log", "learned.json", "plant_effective.toml", "report.md",
+    # lcm-logger in the run's own network namespace records both processes in one log.
+    assert "hil: LCM: lcm-logger records" in r.stdout
+    import lcm
+    channels = {e.channel for e in lcm.EventLog(str(out / "hil.lcmlog"), "r")}
+    assert {"PLANT_TRUTH", "ESTIMATOR_STATE", "SHIFT_SUMMARY", "PLANT_TIMING"} <= channels, channels
+    for f in ["hil.lcmlog", "candump.log", "learned.json", "plant_effective.toml", "report.md", "traces.mf4",
               "shift_first.png", "learning.png", "plant_truth.csv", "estimator_state.csv", "shift_summary.csv"]:
         assert (out / f).exists(), f
     # The MF4 export opens with asammdf, channels named per trace with SI units.
