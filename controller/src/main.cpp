@@ -10,6 +10,7 @@
 // with TCU_VfsCmd (echoing the plant time, which lockstep plants wait for) and sends
 // TCU_Status every 10 ms. Per tick it publishes the estimator state on LCM, per shift a
 // summary; the learned state is loaded at start and saved after every shift.
+#include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <cstdio>
@@ -199,6 +200,7 @@ int main(int argc, char** argv) {
     auto last_period = last_tick;
     bool plant_done = false, seen_plant = false;
     double last_plant_time_s = -1;
+    std::vector<float> compute_us;  // controller_step per tick (4 bytes a tick: hours fit)
     ctl::ControllerOutputs last_out;
     while (!g_stop && !plant_done) {
       const int periods = port.poll(std::chrono::milliseconds(5), bus->now_ns());
@@ -221,7 +223,9 @@ int main(int argc, char** argv) {
       last_plant_time_s = port.plant_time_s();
       const int64_t now = lockstep ? port.plant_time_ns() : bus->now_ns();
       const ctl::ControllerInputs in = port.inputs(now, port.plant_time_s());
+      const auto c0 = std::chrono::steady_clock::now();
       const ctl::ControllerOutputs out = ctl::controller_step(state, in, params);
+      compute_us.push_back(std::chrono::duration<float, std::micro>(std::chrono::steady_clock::now() - c0).count());
       last_out = out;
       // Before the first plant period there is no plant time to answer: stay silent (the
       // outputs are the safe state anyway) rather than answer with a meaningless echo.
@@ -330,6 +334,14 @@ int main(int argc, char** argv) {
       if (c.rejected[static_cast<size_t>(i)])
         fmt::print(stderr, " {}={}", proto::to_string(static_cast<proto::DecodeError>(i)), c.rejected[static_cast<size_t>(i)]);
     fmt::print(stderr, "\n");
+    if (!compute_us.empty()) {
+      std::sort(compute_us.begin(), compute_us.end());
+      auto q = [&](double p) {
+        return compute_us[std::min(compute_us.size() - 1, static_cast<size_t>(p * static_cast<double>(compute_us.size())))];
+      };
+      fmt::print(stderr, "controller: compute per tick p50 {:.1f} us, p99 {:.1f} us, p99.9 {:.1f} us, max {:.1f} us\n",
+                 q(0.5), q(0.99), q(0.999), compute_us.back());
+    }
   } catch (const std::exception& e) {
     fmt::print(stderr, "controller: {}\n", e.what());
     return 1;

@@ -5,6 +5,7 @@
 // P_s and quality figures, and whether and when it converged. scripts/hil_campaign.py
 // runs many of these in parallel and writes the report.
 #include <CLI/CLI.hpp>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -87,6 +88,7 @@ int main(int argc, char** argv) {
     };
   }
   harness::ClosedLoopResult res;
+  const auto wall0 = std::chrono::steady_clock::now();
   try {
     res = harness::run_closed_loop(cfg);
   } catch (const std::exception& e) {
@@ -101,6 +103,8 @@ int main(int argc, char** argv) {
   out["strategy"] = baseline ? "baseline" : "adaptive";
   out["seed"] = seed;
   out["rejected_frames"] = res.rejected_frames;
+  out["sim_s"] = res.sim_s;  // simulated, and the wall time it took (lockstep speed in process)
+  out["wall_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   const plant::ClutchParams& onc = cfg.plant.onc;
   // The plant's effective F0 in the low-order model's convention: the force the return
   // spring needs at the plates is what (2.14) calls F0.

@@ -10,6 +10,7 @@
 //
 // Errors (bad frame text, unknown interface, unreachable hub) are printed naming what was
 // wrong, with exit code 1; usage errors exit 2.
+#include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <cstdio>
@@ -181,6 +182,52 @@ int cmd_dump(const std::string& bus, long count, double timeout_s) {
   return 0;
 }
 
+// Frame latency from send to receive: two endpoints on one bus, one frame at a time (the
+// next is sent once the previous has arrived, so queueing does not add up), timed on the
+// host's clock at the send call and at the receive return (user space to user space, what
+// a controller sees), after a warm-up.
+int cmd_latency(const std::string& bus, int count, int warmup) {
+  auto tx = proto::open_transport(bus);
+  auto rx = proto::open_transport(bus);
+  rx->set_filters({{0x7FE, 0x7FF}});
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // a hub holds new clients' frames briefly
+  std::vector<double> us;
+  proto::CanFrame f;
+  f.id = 0x7FE;
+  f.dlc = 8;
+  for (int i = 0; i < warmup + count && !g_stop; ++i) {
+    f.data[0] = static_cast<uint8_t>(i);
+    const auto t0 = std::chrono::steady_clock::now();
+    if (tx->send(f) != proto::IoStatus::kOk) {
+      fmt::print(stderr, "chil-proto latency: send on {}: {}\n", tx->describe(), tx->last_error());
+      return 1;
+    }
+    for (;;) {
+      proto::TimedFrame tf;
+      const auto st = rx->receive(tf, std::chrono::seconds(1));
+      if (st == proto::IoStatus::kTimeout) {
+        fmt::print(stderr, "chil-proto latency: frame {} not received within 1 s on {}\n", i, rx->describe());
+        return 3;
+      }
+      if (st != proto::IoStatus::kOk) {
+        fmt::print(stderr, "chil-proto latency: receive on {}: {}\n", rx->describe(), rx->last_error());
+        return 1;
+      }
+      if (tf.frame.id == 0x7FE && tf.frame.data[0] == f.data[0]) break;
+    }
+    // The sender's own copy (a hub sends every frame to every other client too, and a
+    // client that never reads would be dropped as a flood).
+    for (proto::TimedFrame junk; tx->receive(junk, std::chrono::nanoseconds(0)) == proto::IoStatus::kOk;) {
+    }
+    if (i >= warmup) us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(us.begin(), us.end());
+  auto q = [&](double p) { return us[std::min(us.size() - 1, static_cast<size_t>(p * static_cast<double>(us.size())))]; };
+  fmt::print("latency on {}: {} frames, p50 {:.1f} us, p99 {:.1f} us, p99.9 {:.1f} us, max {:.1f} us\n", tx->describe(),
+             us.size(), q(0.5), q(0.99), q(0.999), us.back());
+  return 0;
+}
+
 int cmd_hub(const std::string& bind, int port) {
   proto::socketcand::Hub hub(bind, static_cast<uint16_t>(port));
   fmt::print("socketcand hub listening on {}:{}\n", bind, hub.port());
@@ -259,6 +306,11 @@ int main(int argc, char** argv) {
   dump->add_option("--bus", bus, "vcan0 | can0 | socketcand://HOST:PORT/BUS")->required();
   dump->add_option("-n,--count", n, "stop after N frames (0: never)");
   dump->add_option("--timeout", timeout_s, "give up after this many seconds (exit 3)");
+  int lat_count = 2000, lat_warmup = 100;
+  auto* latency = app.add_subcommand("latency", "frame latency from send to receive on a bus (p50/p99/p99.9)");
+  latency->add_option("--bus", bus, "vcan0 | can0 | socketcand://HOST:PORT/BUS")->required();
+  latency->add_option("--count", lat_count, "frames timed")->check(CLI::Range(1, 10000000));
+  latency->add_option("--warmup", lat_warmup, "frames sent first, not timed")->check(CLI::NonNegativeNumber);
   std::string bind = "127.0.0.1";
   int port = proto::socketcand::kDefaultPort;
   auto* hub = app.add_subcommand("hub", "socketcand hub that stands in for vcan");
@@ -279,6 +331,7 @@ int main(int argc, char** argv) {
     if (*send) return cmd_send(bus, frames, gap_ms);
     if (*dump) return cmd_dump(bus, n, timeout_s);
     if (*hub) return cmd_hub(bind, port);
+    if (*latency) return cmd_latency(bus, lat_count, lat_warmup);
     if (*lcmpub) return cmd_lcm_publish(url, count);
   } catch (const std::exception& e) {
     fmt::print(stderr, "chil-proto: {}\n", e.what());
