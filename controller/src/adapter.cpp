@@ -78,6 +78,14 @@ F0Fit identify_f0(const std::vector<double>& p, const std::vector<double>& t, do
   return f;
 }
 
+AdapterParams noise_robust(AdapterParams p) {
+  p.gain_decay = 3;
+  p.stall_updates = 1 << 30;
+  p.line_search = false;
+  p.jacobian.r_noise = 1e6;  // the Kalman gain vanishes: J stays the finite-difference one
+  return p;
+}
+
 AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, ClutchModelParams& m, const AdapterParams& p) {
   AdapterState a = a0;
   a.pending.push_back(ev.e);
@@ -106,6 +114,7 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
     a.stalled = 0;
     a.best_error_s = err;
     ++a.resets;
+    a.gain_origin = a.updates;
   }
   a.u_prev = a.u;
   a.e_prev = e;
@@ -155,6 +164,7 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
           step *= 0.5;
         }
       }
+      if (p.gain_decay > 0) step *= p.gain_decay / (p.gain_decay + static_cast<double>(a.updates - a.gain_origin));
       a.u += step;
       a.active = r.active;
     }

@@ -55,6 +55,11 @@ int main(int argc, char** argv) {
   app.add_option("--damping", adapter.damping, "lambda of the damped step (3.26)")->check(CLI::NonNegativeNumber);
   app.add_option("--max-step", adapter.max_step, "largest theta0 step per update, relative")->check(CLI::PositiveNumber);
   app.add_flag("--identify-f0", adapter.identify_f0, "F0 from the inertia phase (beyond the thesis)");
+  bool hold_f0 = false, robust = false;
+  app.add_flag("--noise-robust", robust, "adapter settings for noisy detected times (adapter.hpp noise_robust)");
+  app.add_flag("--hold-f0", hold_f0, "adapt K1 and K2 only (F0 stays at its initial value)");
+  app.add_option("--gain-decay", adapter.gain_decay, "k-th step scaled by N/(N+k); 0: full steps")
+      ->check(CLI::NonNegativeNumber);
   CLI11_PARSE(app, argc, argv);
 
   harness::ClosedLoopConfig cfg;
@@ -77,6 +82,8 @@ int main(int argc, char** argv) {
   } else {
     // The adapter's u is relative to the calibration, so its bounds stay the physical ones
     // whatever the initial condition.
+    if (robust) adapter = noise_robust(adapter);
+    if (hold_f0) adapter.lo[2] = adapter.hi[2] = 1.0;
     adapter.jacobian.method = jacobian == "rls"   ? controller::JacobianMethod::kRls
                               : jacobian == "lms" ? controller::JacobianMethod::kLms
                                                   : controller::JacobianMethod::kKalman;

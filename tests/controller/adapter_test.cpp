@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <random>
 
 using namespace clutch_hil::controller;
 
@@ -101,4 +102,48 @@ TEST(Adapter, IdentifiesF0FromRegion4Samples) {
   ASSERT_TRUE(f.ok);
   EXPECT_NEAR(f.f0_n, f0, 0.02 * f0);
   EXPECT_GT(f.r2, 0.99);
+}
+
+// Detected times scatter (~15 ms on the plant). With full steps, a Jacobian re-learned from
+// noisy error changes, stall re-initialisation and a line search judged on noisy times,
+// the adapter chases that noise; the noise-robust settings (the model's finite-difference
+// Jacobian kept, no re-initialisation or line search, a decaying gain) settle where the
+// errors are zero on average. Judged on the noise-free model-vs-truth error after 40
+// noisy shifts, mean over initial conditions and noise seeds.
+TEST(Adapter, NoiseRobustSettingsAverageNoisyDetections) {
+  const ClutchModelParams calib;
+  ClutchModelParams truth = calib;
+  truth.k1_fill *= 1.6;
+  truth.k2_fill *= 0.7;
+  const auto cmd = baseline_commands();
+  const Eigen::Vector2d t_true = model_event_times(cmd, 0.002, 80, truth);
+  auto final_error = [&](const AdapterParams& base) {
+    double sum = 0;
+    int n = 0;
+    for (int seed = 1; seed <= 4; ++seed)
+      for (double k1 : {0.5, 1.0, 2.0}) {
+        std::mt19937_64 rng(static_cast<uint64_t>(seed));
+        std::normal_distribution<double> noise(0.0, 0.015);
+        AdapterParams p = base;
+        p.identify_f0 = false;
+        p.lo[2] = p.hi[2] = 1.0;
+        ClutchModelParams m = calib;
+        AdapterState a = initial_adapter_state(calib);
+        a.u = Eigen::Vector3d(k1, 1.0, 1.0);
+        apply_theta0(a, m);
+        for (int s = 0; s < 40; ++s) {
+          ShiftEvidence ev;
+          ev.cmd_pa = cmd;
+          ev.e = model_event_times(cmd, 0.002, 80, m) - t_true + Eigen::Vector2d(noise(rng), noise(rng));
+          a = adapter_update(a, ev, m, p);
+        }
+        sum += (model_event_times(cmd, 0.002, 80, m) - t_true).cwiseAbs().maxCoeff();
+        ++n;
+      }
+    return sum / n;
+  };
+  const double full = final_error(AdapterParams{}), robust = final_error(noise_robust(AdapterParams{}));
+  std::printf("15 ms detection noise, 40 shifts: model vs truth %.1f ms with the thesis's settings, %.1f ms noise-robust\n",
+              full * 1e3, robust * 1e3);
+  EXPECT_LT(robust, 0.7 * full);
 }

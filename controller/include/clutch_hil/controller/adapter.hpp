@@ -30,6 +30,11 @@ struct AdapterParams {
   double converged_s = 0.001;            // |e| below this on both: nothing to do
   int stall_updates = 3;                 // no improvement for this many: re-initialise J
   bool line_search = true;               // check each step on the model, halve it if worse
+  // Detected times scatter by ~15 ms shift to shift (feedback.hpp), so a full step per
+  // update chases the noise. With gain_decay = N > 0 the k-th step is scaled by
+  // N / (N + k) (a stochastic-approximation gain: theta0 settles where the errors are zero
+  // on average); 0 keeps the thesis's full steps. Reset with the Jacobian.
+  double gain_decay = 0;
   bool identify_f0 = false;              // experimental: biased by slip-dependent friction so far
   double f0_min_r2 = 0.9;                // fit quality needed to trust the F0 line
   int f0_min_samples = 20;
@@ -46,10 +51,17 @@ struct AdapterState {
   bool f0_identified = false;
   JacobianState jac;
   int updates = 0, stalled = 0, resets = 0;
+  int gain_origin = 0;                   // update index where the gain schedule restarted
   double best_error_s = 1e9;
   std::vector<Eigen::Vector2d> pending;  // errors since the last update (every n shifts)
   Eigen::Vector3i active{0, 0, 0};       // bounds active in the last step
 };
+
+// Settings for detected times with a scatter of their own (the plant's torque feedback):
+// the Jacobian from the model's finite differences is kept (error changes between noisy
+// shifts say little about it), no stall re-initialisation or line search (both judge
+// noisy errors), and a decaying gain (3 / (3 + k)).
+AdapterParams noise_robust(AdapterParams p);
 
 AdapterState initial_adapter_state(const ClutchModelParams& calibration);
 void apply_theta0(const AdapterState& a, ClutchModelParams& m);
