@@ -34,6 +34,7 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 
 enable_testing()
+add_subdirectory(units)
 add_subdirectory(protocol)
 add_subdirectory(plant_rt)
 add_subdirectory(controller)

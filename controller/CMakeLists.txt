@@ -22,7 +22,7 @@ target_link_libraries(clutch_closed_loop PUBLIC clutch_controller_bus clutch_pla
 
 find_package(tomlplusplus REQUIRED)
 add_executable(controller src/main.cpp)
-target_link_libraries(controller PRIVATE clutch_controller_bus clutch_lcm_types CLI11::CLI11 tomlplusplus::tomlplusplus)
+target_link_libraries(controller PRIVATE clutch_controller_bus clutch_lcm_types clutch_units CLI11::CLI11 tomlplusplus::tomlplusplus)
 
 # One robustness-campaign run (scripts/hil campaign runs many in parallel).
 add_executable(campaign_run tools/campaign_run.cpp)

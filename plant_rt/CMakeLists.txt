@@ -6,7 +6,7 @@ find_package(tomlplusplus REQUIRED)
 add_library(clutch_plant src/params.cpp src/model.cpp src/integrator.cpp src/sensors.cpp src/sim.cpp
   src/config.cpp src/profile.cpp src/thesis_profiles.cpp)
 target_include_directories(clutch_plant PUBLIC include)
-target_link_libraries(clutch_plant PUBLIC fmt::fmt
+target_link_libraries(clutch_plant PUBLIC clutch_units fmt::fmt
   PRIVATE tomlplusplus::tomlplusplus
           SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunlinsoldense_shared SUNDIALS::sunmatrixdense_shared)
 

@@ -26,6 +26,7 @@ import concurrent.futures as cf
 import datetime
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -96,7 +97,10 @@ def run_one(tool: Path, run: dict, shifts: int) -> dict:
            "--shifts", str(shifts), "--seed", str(run["seed"])]
     if run["baseline"]:
         cmd.append("--baseline")
-    p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    try:
+        p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    except OSError as e:  # one run that cannot start is a failed run, not a failed campaign
+        return {"error": f"cannot start {tool}: {e}", "run": run}
     if p.returncode != 0:
         return {"error": (p.stderr or p.stdout).strip() or f"exit {p.returncode}", "run": run}
     out = json.loads(p.stdout)
@@ -252,6 +256,10 @@ def main() -> int:
         n += 1
     (out / "runs").mkdir(parents=True)
     (out / "manifest.jsonl").write_text("".join(json.dumps(r) + "\n" for r in runs))
+    # The campaign runs its own copy of the tool: a rebuild while it runs (minutes) must
+    # neither break nor mix its runs.
+    shutil.copy2(tool, out / "campaign_run")
+    tool = out / "campaign_run"
     print(f"hil campaign: {len(runs)} runs of {a.shifts} shifts on {a.jobs} cores -> {out}")
 
     start = datetime.datetime.now()

@@ -23,11 +23,11 @@ CTL = str(BUILD / "controller" / "controller")
 OFFNOMINAL = SOURCE / "plant_rt" / "config" / "offnominal" / "x_max_plus10.toml"
 SHIFTS = 3
 
-# Real time against lockstep, per shift. The detected t23 (fill delay, e_t23) is allowed
-# most: its hinge fit on a slow Region-3 rise moves by tens of ms with a one-tick change
-# of the command history (measured: up to 32 ms; its scatter against the plant's truth
-# is ~15 ms p50); the physical figures agree far closer.
-TOLERANCE = {"shift_time_s": 0.025, "fill_delay_s": 0.050, "e_t23_s": 0.050, "e_t34_s": 0.020,
+# Real time against lockstep, per shift. The detected times (fill delay, e_t23, e_t34) are
+# allowed most: a one-tick change of the command history moves them by up to their own
+# scatter against the plant's truth (t23 p95 ~50 ms, t34 p95 ~30 ms; measured here up to
+# 36 and 21 ms on a loaded machine); the physical figures agree far closer.
+TOLERANCE = {"shift_time_s": 0.025, "fill_delay_s": 0.050, "e_t23_s": 0.050, "e_t34_s": 0.035,
              "torque_dip_nm": 20.0, "torque_peak_nm": 20.0, "turbine_flare_radps": 3.0}
 
 

@@ -20,6 +20,8 @@
 #include <lcm/lcm-cpp.hpp>
 #include <toml++/toml.h>
 
+#include "clutch_hil/units/quantity.hpp"
+
 #include "clutch_hil/adaptation_record_t.hpp"
 #include "clutch_hil/controller/adapter.hpp"
 #include "clutch_hil/controller/bus_port.hpp"
@@ -30,6 +32,7 @@
 
 namespace ctl = clutch_hil::controller;
 namespace proto = clutch_hil::protocol;
+namespace units = clutch_hil::units;
 
 namespace {
 std::atomic<bool> g_stop{false};
@@ -44,25 +47,39 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
   } catch (const toml::parse_error& e) {
     throw std::runtime_error(fmt::format("{}:{}: {}", path, e.source().begin.line, e.description()));
   }
+  // Every key with its dimension: a plain number is SI, a string carries its unit
+  // ("20 psi", "45 ms"), as in the plant's config.
+  using units::Dim;
   struct Key {
     const char* section;
     const char* key;
+    Dim dim;
     double* target;
   };
   const Key keys[] = {
-      {"model", "k1_fill", &p.model.k1_fill},           {"model", "k2_fill", &p.model.k2_fill},
-      {"model", "k1_drain", &p.model.k1_drain},         {"model", "k2_drain", &p.model.k2_drain},
-      {"model", "f0", &p.model.f0_n},                   {"model", "x_max", &p.model.x_max_m},
-      {"model", "x_free", &p.model.x_free_m},           {"model", "k_return", &p.model.k_return_npm},
-      {"model", "k_iso", &p.model.k_iso_npm},           {"model", "area", &p.model.area_m2},
-      {"model", "region1", &p.model.region1_s},         {"model", "delay", &p.model.delay_s},
-      {"model", "region4_tau", &p.model.region4_tau_s}, {"shaper", "boost_pressure", &p.shaper.boost_pa},
-      {"shaper", "baseline_boost", &p.shaper.baseline_boost_s},
-      {"shaper", "baseline_stroke_pressure", &p.shaper.baseline_p_s_pa},
-      {"loops", "torque_phase", &p.loops.torque_phase_s}, {"loops", "inertia_phase", &p.loops.inertia_phase_s},
-      {"loops", "lock_pressure", &p.loops.lock_pa},      {"detector", "lag", &p.detector.lag_s},
-      {"schedule", "shift_speed_base", &p.shift_speed_base_mps},
-      {"schedule", "shift_speed_per_pedal", &p.shift_speed_per_pedal_mps},
+      {"model", "k1_fill", Dim::kFlowLaminar, &p.model.k1_fill},
+      {"model", "k2_fill", Dim::kFlowTurbulent, &p.model.k2_fill},
+      {"model", "k1_drain", Dim::kFlowLaminar, &p.model.k1_drain},
+      {"model", "k2_drain", Dim::kFlowTurbulent, &p.model.k2_drain},
+      {"model", "f0", Dim::kForce, &p.model.f0_n},
+      {"model", "x_max", Dim::kLength, &p.model.x_max_m},
+      {"model", "x_free", Dim::kLength, &p.model.x_free_m},
+      {"model", "k_return", Dim::kStiffness, &p.model.k_return_npm},
+      {"model", "k_iso", Dim::kStiffness, &p.model.k_iso_npm},
+      {"model", "area", Dim::kArea, &p.model.area_m2},
+      {"model", "region1", Dim::kTime, &p.model.region1_s},
+      {"model", "delay", Dim::kTime, &p.model.delay_s},
+      {"model", "region4_tau", Dim::kTime, &p.model.region4_tau_s},
+      {"shaper", "boost_pressure", Dim::kPressure, &p.shaper.boost_pa},
+      {"shaper", "baseline_boost", Dim::kTime, &p.shaper.baseline_boost_s},
+      {"shaper", "baseline_stroke_pressure", Dim::kPressure, &p.shaper.baseline_p_s_pa},
+      {"loops", "torque_phase", Dim::kTime, &p.loops.torque_phase_s},
+      {"loops", "inertia_phase", Dim::kTime, &p.loops.inertia_phase_s},
+      {"loops", "lock_pressure", Dim::kPressure, &p.loops.lock_pa},
+      {"detector", "lag", Dim::kTime, &p.detector.lag_s},
+      {"detector", "t23_lag", Dim::kTime, &p.detector.t23_lag_s},
+      {"schedule", "shift_speed_base", Dim::kSpeed, &p.shift_speed_base_mps},
+      {"schedule", "shift_speed_per_pedal", Dim::kSpeed, &p.shift_speed_per_pedal_mps},  // per unit of pedal
   };
   for (const auto& [section, node] : root) {
     const toml::table* t = node.as_table();
@@ -78,10 +95,23 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
       for (const Key& c : keys)
         if (s == c.section && k == c.key) found = &c;
       if (!found) throw std::runtime_error(fmt::format("{}:{}: unknown key '{}.{}'", path, value.source().begin.line, s, k));
-      auto v = value.value<double>();
-      if (!v || !std::isfinite(*v) || *v < 0)
-        throw std::runtime_error(fmt::format("{}: {}.{} must be a non-negative number in SI units", path, s, k));
-      *found->target = *v;
+      const std::string name = s + "." + k;
+      double v = 0;
+      if (auto num = value.value<double>()) {
+        v = *num;
+      } else if (auto str = value.value<std::string>()) {
+        try {
+          v = units::quantity_si(*str, found->dim, name);
+        } catch (const units::QuantityError& e) {
+          throw std::runtime_error(fmt::format("{}:{}: {}", path, value.source().begin.line, e.what()));
+        }
+      } else {
+        throw std::runtime_error(fmt::format("{}:{}: {} must be a number (SI) or a \"value unit\" string, {}", path,
+                                             value.source().begin.line, name, units::dim_name(found->dim)));
+      }
+      if (!std::isfinite(v) || v < 0)
+        throw std::runtime_error(fmt::format("{}:{}: {} must be a non-negative finite value", path, value.source().begin.line, name));
+      *found->target = v;
     }
   }
   if (p.model.x_free_m >= p.model.x_max_m) throw std::runtime_error(fmt::format("{}: model.x_free must be less than model.x_max", path));

@@ -11,89 +11,13 @@
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
+#include "clutch_hil/units/quantity.hpp"
+
 namespace clutch_hil::plant {
 namespace {
 
-enum class Dim {
-  kLength, kArea, kVolume, kPressure, kForce, kStiffness, kMass, kTime, kDamping, kTemperature, kSpeed,
-  kAngularSpeed, kTorque, kInertia, kTorsionStiffness, kTorsionDamping, kFraction, kDimensionless, kSiOnly
-};
-
-struct Unit {
-  const char* name;
-  Dim dim;
-  double factor;  // SI = value * factor
-};
-
-// Units accepted in strings. Written out here: no packaged C++ units library parses
-// unit strings at run time, and this table is all the bench needs.
-constexpr Unit kUnits[] = {
-    {"m", Dim::kLength, 1}, {"mm", Dim::kLength, 1e-3}, {"um", Dim::kLength, 1e-6}, {"cm", Dim::kLength, 1e-2},
-    {"m2", Dim::kArea, 1}, {"cm2", Dim::kArea, 1e-4}, {"mm2", Dim::kArea, 1e-6},
-    {"m3", Dim::kVolume, 1}, {"L", Dim::kVolume, 1e-3}, {"cm3", Dim::kVolume, 1e-6}, {"mm3", Dim::kVolume, 1e-9},
-    {"Pa", Dim::kPressure, 1}, {"kPa", Dim::kPressure, 1e3}, {"MPa", Dim::kPressure, 1e6}, {"bar", Dim::kPressure, 1e5},
-    {"psi", Dim::kPressure, 6894.757293168},
-    {"N", Dim::kForce, 1}, {"kN", Dim::kForce, 1e3},
-    {"N/m", Dim::kStiffness, 1}, {"N/mm", Dim::kStiffness, 1e3}, {"kN/m", Dim::kStiffness, 1e3},
-    {"kg", Dim::kMass, 1}, {"g", Dim::kMass, 1e-3},
-    {"s", Dim::kTime, 1}, {"ms", Dim::kTime, 1e-3}, {"us", Dim::kTime, 1e-6},
-    {"N*s/m", Dim::kDamping, 1},
-    {"degC", Dim::kTemperature, 1},
-    {"m/s", Dim::kSpeed, 1}, {"km/h", Dim::kSpeed, 1 / 3.6},
-    {"rad/s", Dim::kAngularSpeed, 1}, {"rpm", Dim::kAngularSpeed, 2 * 3.14159265358979323846 / 60},
-    {"N*m", Dim::kTorque, 1}, {"Nm", Dim::kTorque, 1},
-    {"kg*m2", Dim::kInertia, 1},
-    {"N*m/rad", Dim::kTorsionStiffness, 1}, {"Nm/rad", Dim::kTorsionStiffness, 1},
-    {"N*m*s/rad", Dim::kTorsionDamping, 1}, {"Nm*s/rad", Dim::kTorsionDamping, 1},
-    {"%", Dim::kFraction, 0.01},
-};
-
-const char* dim_name(Dim d) {
-  switch (d) {
-    case Dim::kLength: return "a length (m)";
-    case Dim::kArea: return "an area (m2)";
-    case Dim::kVolume: return "a volume (m3)";
-    case Dim::kPressure: return "a pressure (Pa)";
-    case Dim::kForce: return "a force (N)";
-    case Dim::kStiffness: return "a stiffness (N/m)";
-    case Dim::kMass: return "a mass (kg)";
-    case Dim::kTime: return "a time (s)";
-    case Dim::kDamping: return "a damping (N*s/m)";
-    case Dim::kTemperature: return "a temperature (degC)";
-    case Dim::kSpeed: return "a speed (m/s)";
-    case Dim::kAngularSpeed: return "an angular speed (rad/s)";
-    case Dim::kTorque: return "a torque (N*m)";
-    case Dim::kInertia: return "an inertia (kg*m2)";
-    case Dim::kTorsionStiffness: return "a torsional stiffness (N*m/rad)";
-    case Dim::kTorsionDamping: return "a torsional damping (N*m*s/rad)";
-    case Dim::kFraction: return "a fraction (0..1 or %)";
-    case Dim::kDimensionless: return "a plain number";
-    case Dim::kSiOnly: return "a number in SI units";
-  }
-  return "?";
-}
-
-const char* si_unit(Dim d) {
-  switch (d) {
-    case Dim::kLength: return "m";
-    case Dim::kArea: return "m2";
-    case Dim::kVolume: return "m3";
-    case Dim::kPressure: return "Pa";
-    case Dim::kForce: return "N";
-    case Dim::kStiffness: return "N/m";
-    case Dim::kMass: return "kg";
-    case Dim::kTime: return "s";
-    case Dim::kDamping: return "N*s/m";
-    case Dim::kTemperature: return "degC";
-    case Dim::kSpeed: return "m/s";
-    case Dim::kAngularSpeed: return "rad/s";
-    case Dim::kTorque: return "N*m";
-    case Dim::kInertia: return "kg*m2";
-    case Dim::kTorsionStiffness: return "N*m/rad";
-    case Dim::kTorsionDamping: return "N*m*s/rad";
-    default: return "";
-  }
-}
+using units::Dim;
+using units::si_unit;
 
 using Target = std::variant<double*, int*, std::vector<double>*>;
 struct Key {
@@ -191,24 +115,19 @@ double to_si(const toml::node& node, const Key& k, const std::string& where) {
   if (auto v = node.value<double>()) return *v;
   auto str = node.value<std::string>();
   if (!str) throw ConfigError(fmt::format("{}: {}.{} must be a number or a \"value unit\" string", where, k.section, k.key));
-  std::istringstream in(*str);
-  double value = 0;
-  std::string unit, extra;
-  if (!(in >> value)) throw ConfigError(fmt::format("{}: {}.{} = \"{}\" does not start with a number", where, k.section, k.key, *str));
-  in >> unit >> extra;
-  if (!extra.empty()) throw ConfigError(fmt::format("{}: {}.{} = \"{}\": write one unit, as \"2 mm\"", where, k.section, k.key, *str));
-  if (unit.empty()) return value;
-  if (k.dim == Dim::kSiOnly)
-    throw ConfigError(fmt::format("{}: {}.{} takes no unit: give a plain number in {}", where, k.section, k.key, k.si_comment));
-  for (const Unit& u : kUnits) {
-    if (unit != u.name) continue;
-    if (u.dim != k.dim)
-      throw ConfigError(fmt::format("{}: {}.{} = \"{}\": '{}' is {}, but {}.{} is {}", where, k.section, k.key, *str, unit,
-                                    dim_name(u.dim), k.section, k.key, dim_name(k.dim)));
-    return value * u.factor;
+  const std::string name = k.section + "." + k.key;
+  if (k.dim == Dim::kSiOnly) {
+    std::istringstream in(*str);
+    double value = 0;
+    std::string unit;
+    if ((in >> value) && (in >> unit))
+      throw ConfigError(fmt::format("{}: {} takes no unit: give a plain number in {}", where, name, k.si_comment));
   }
-  throw ConfigError(fmt::format("{}: {}.{} = \"{}\": unknown unit '{}' (expected {})", where, k.section, k.key, *str, unit,
-                                dim_name(k.dim)));
+  try {
+    return units::quantity_si(*str, k.dim, name);
+  } catch (const units::QuantityError& e) {
+    throw ConfigError(fmt::format("{}: {}", where, e.what()));
+  }
 }
 
 void assign(const toml::node& node, const Key& k, const std::string& where) {

@@ -65,10 +65,25 @@ def test_a_corrupt_learned_state_is_refused_and_kept_aside(hub, tmp_path):
     assert "learned-state" in store.read_text() and "00000000" not in store.read_text()
 
 
+def test_controller_config_takes_units(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[shaper]\nbaseline_stroke_pressure = "20.3 psi"\nbaseline_boost = "100 ms"\n'
+                   '[model]\nx_free = "0.6 mm"\nk1_fill = "1.76e-10 m3/(s*Pa)"\n')
+    r = subprocess.run([CTL, "--config", str(cfg), "--can", "socketcand://127.0.0.1:1/vcan0"], capture_output=True,
+                       text=True, timeout=30)
+    # Past the config: it fails only on the (absent) bus.
+    assert r.returncode == 1 and "socketcand" in r.stderr and str(cfg) not in r.stderr, r.stderr
+
+
 @pytest.mark.parametrize("text, message", [
     ("[model]\nk1_fil = 1e-10\n", "unknown key 'model.k1_fil'"),
     ("[model]\nx_free = 0.003\n", "model.x_free must be less than model.x_max"),
-    ("[model]\nk1_fill = \"fast\"\n", "model.k1_fill must be a non-negative number"),
+    ("[model]\nk1_fill = \"fast\"\n", 'model.k1_fill = "fast" does not start with a number'),
+    ("[shaper]\nbaseline_boost = \"20 psi\"\n",
+     "'psi' is a pressure (Pa), but shaper.baseline_boost is a time (s)"),
+    ("[model]\nf0 = \"-5 N\"\n", "model.f0 must be a non-negative finite value"),
+    ("[loops]\ntorque_phase = \"150 parsecs\"\n", "unknown unit 'parsecs' (expected a time (s))"),
+    ("[model]\narea = true\n", "model.area must be a number (SI) or a \"value unit\" string"),
 ])
 def test_bad_controller_config_is_refused(tmp_path, text, message):
     cfg = tmp_path / "c.toml"
