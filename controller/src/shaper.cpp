@@ -18,7 +18,10 @@ double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchMod
   if (s.stage == ShaperStage::kBoost) {
     bool end = false;
     if (p.adaptive) {
-      const bool lower = est.region >= 2 && est.p_pa >= estimated_stroke_pressure_pa(model) - th.eps_s_pa;
+      const bool lower =
+          p.boost_end_x_fraction > 0
+              ? est.region >= 2 && est.x_m <= model.x_free_m + p.boost_end_x_fraction * (model.x_max_m - model.x_free_m)
+              : est.region >= 2 && est.p_pa >= estimated_stroke_pressure_pa(model) - th.eps_s_pa;
       end = lower || capacity || t - s.start_s >= p.boost_max_s;
     } else {
       end = t - s.start_s >= p.baseline_boost_s;

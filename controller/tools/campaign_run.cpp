@@ -56,6 +56,9 @@ int main(int argc, char** argv) {
   app.add_option("--max-step", adapter.max_step, "largest theta0 step per update, relative")->check(CLI::PositiveNumber);
   app.add_flag("--identify-f0", adapter.identify_f0, "F0 from the inertia phase (beyond the thesis)");
   bool hold_f0 = false, robust = false;
+  double boost_end_x = 0;
+  app.add_option("--boost-end-x", boost_end_x, "boost lower limit in the position domain: fraction of the stroke")
+      ->check(CLI::Range(0.0, 1.0));
   app.add_flag("--noise-robust", robust, "adapter settings for noisy detected times (adapter.hpp noise_robust)");
   app.add_flag("--hold-f0", hold_f0, "adapt K1 and K2 only (F0 stays at its initial value)");
   app.add_option("--gain-decay", adapter.gain_decay, "k-th step scaled by N/(N+k); 0: full steps")
@@ -70,6 +73,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   cfg.plant.sequence.repetitions = shifts;
+  cfg.controller.shaper.boost_end_x_fraction = boost_end_x;
   cfg.seed = seed;
   auto& model = cfg.controller.model;
   const controller::ClutchModelParams calibration = model;

@@ -32,6 +32,11 @@ struct ShaperParams {
   double raise_paps = 400e3;       // learning: raise rate while the piston reverses
   int average_shifts = 5;          // learned P_s = mean of this many converged values
   bool learn_p_s = true;
+  // Lower limit in the piston-position domain instead (section 3.4.1 allows either): the
+  // boost ends once the model piston is within this fraction of the stroke of x_free
+  // (0: the pressure-domain eps_s). The pressure domain ends the boost as soon as Region
+  // 2 begins here (the return spring's pressure changes by only ~10 % over the stroke).
+  double boost_end_x_fraction = 0;
 };
 
 enum class ShaperStage { kBoost, kStroke, kDone };
