@@ -25,10 +25,12 @@ SHIFTS = 3
 
 # Real time against lockstep, per shift. The detected times (fill delay, e_t23, e_t34) are
 # allowed most: a one-tick change of the command history moves them by up to their own
-# scatter against the plant's truth (t23 p95 ~50 ms, t34 p95 ~30 ms; measured here up to
-# 36 and 21 ms on a loaded machine); the physical figures agree far closer.
-TOLERANCE = {"shift_time_s": 0.025, "fill_delay_s": 0.050, "e_t23_s": 0.050, "e_t34_s": 0.035,
-             "torque_dip_nm": 20.0, "torque_peak_nm": 20.0, "turbine_flare_radps": 3.0}
+# scatter against the plant's truth (t23 p95 ~50 ms, t34 p95 ~30 ms). Under load (the CI's
+# 2 cores running other tests) real time has more late ticks, and a held command moves the
+# events more (measured there: shift time 36 ms, t23 63 ms); a sequencing or unit error
+# moves them by hundreds of ms.
+TOLERANCE = {"shift_time_s": 0.060, "fill_delay_s": 0.100, "e_t23_s": 0.100, "e_t34_s": 0.060,
+             "torque_dip_nm": 25.0, "torque_peak_nm": 25.0, "turbine_flare_radps": 5.0}
 
 
 def run(bus, tmp_path, mode, tag, seed=7):

@@ -38,18 +38,39 @@ def controller_config(tmp_path, k1_scale, k2_scale):
     return cfg
 
 
+def wait_until_on_the_bus(proc, timeout_s=60):
+    """The controller says "controller: on <bus>" once its socket is bound (in the
+    emulated VM a process start can take most of a second): frames sent before that are
+    in candump's log but not in what the controller saw, and a replay would differ."""
+    seen = ""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        seen += line
+        if line.startswith("controller: on "):
+            return seen
+    raise AssertionError(f"the controller never came onto the bus: {seen}")
+
+
 def run_on_vcan(tmp_path, mode, shifts, ctl_cfg, tag):
     log = tmp_path / f"{tag}.candump"
     lcmlog = tmp_path / f"{tag}.lcmlog"
     with open(log, "w") as f:
         # -r: a deep receive queue, so candump writing to a slow (9p) disk loses nothing.
         dump = subprocess.Popen(["candump", "-r", "8388608", "-L", "vcan0"], stdout=f)
-        time.sleep(0.5)
+        # The controller is on the bus before the plant's first frame, as candump is.
+        ctl_p = subprocess.Popen([CTL, "--config", str(ctl_cfg), "--can", "vcan0", "--lcm", f"file://{lcmlog}?mode=w",
+                                  "--idle-timeout", "20"] + (["--lockstep"] if mode == "lockstep" else []),
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        first = wait_until_on_the_bus(ctl_p)
+        time.sleep(0.5)  # candump too
         plant = subprocess.Popen([PLANT, "--config", str(plant_config(tmp_path, shifts)), "--mode", mode, "--can", "vcan0"],
                                  stderr=subprocess.PIPE, text=True)
-        ctl = subprocess.run([CTL, "--config", str(ctl_cfg), "--can", "vcan0", "--lcm", f"file://{lcmlog}?mode=w",
-                              "--idle-timeout", "10"] + (["--lockstep"] if mode == "lockstep" else []), capture_output=True, text=True, timeout=900)
         _, perr = plant.communicate(timeout=900)
+        out, err = ctl_p.communicate(timeout=120)
+        ctl = subprocess.CompletedProcess(ctl_p.args, ctl_p.returncode, out, first + err)
         time.sleep(0.3)
         dump.terminate()
         dump.wait(timeout=10)
@@ -85,9 +106,10 @@ def test_a_replay_with_canplayer_reproduces_the_estimator_trace(tmp_path):
     listener = subprocess.Popen([CTL, "--config", str(cfg), "--can", "vcan0", "--listen-only", "--lockstep", "--idle-timeout", "5",
                                  "--lcm", f"file://{replay_log}?mode=w"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
-    time.sleep(0.5)
+    first = wait_until_on_the_bus(listener)
     player = subprocess.run(["canplayer", "-I", str(log)], capture_output=True, text=True, timeout=600)
     out, err = listener.communicate(timeout=120)
+    err = first + err
     print(out, err)
     assert player.returncode == 0, player.stderr
     assert listener.returncode == 0, err
