@@ -14,9 +14,10 @@ def test_bench_prints_every_figure():
     print(r.stdout, r.stderr[-2000:])
     assert r.returncode == 0
     for row in ["lockstep in process", "lockstep over the socketcand hub", "real-time wake-up jitter over 3 s",
-                "real-time late ticks", "controller compute per tick", "frame latency send -> receive, socketcand hub",
-                "frame latency"]:
+                "real-time late ticks", "controller compute per tick", "frame latency send -> receive, socketcand hub"]:
         assert row in r.stdout, row
+    # The vcan row: measured on a host vcan0, or said to be skipped (--no-vm, no host vcan).
+    assert any("vcan" in line and ("p50" in line or "skipped" in line) for line in r.stdout.splitlines())
     assert "x real time" in r.stdout and "p99.9" in r.stdout
 
 

@@ -27,6 +27,8 @@ double onc_torque_inertia_phase_nm(const DrivelineCalibration& c, double a_o, do
 
 void detector_reset(DetectorState& s) { s = DetectorState{}; }
 
+namespace {
+// Least-squares line through (t, y)[from, to); false when degenerate (fewer than 3).
 bool fit_line(const std::vector<double>& t, const std::vector<double>& y, size_t from, size_t to, double& slope,
               double& intercept) {
   const size_t n = to - from;
@@ -47,6 +49,7 @@ bool fit_line(const std::vector<double>& t, const std::vector<double>& y, size_t
   intercept = (sy - slope * st) / static_cast<double>(n) - slope * t0;
   return true;
 }
+}  // namespace
 
 HingeFit fit_hinge(const std::vector<double>& t_abs, const std::vector<double>& y) {
   HingeFit best;

@@ -20,6 +20,7 @@
 #include <lcm/lcm-cpp.hpp>
 #include <toml++/toml.h>
 
+#include "clutch_hil/protocol/spread.hpp"
 #include "clutch_hil/units/quantity.hpp"
 
 #include "clutch_hil/adaptation_record_t.hpp"
@@ -365,12 +366,9 @@ int main(int argc, char** argv) {
         fmt::print(stderr, " {}={}", proto::to_string(static_cast<proto::DecodeError>(i)), c.rejected[static_cast<size_t>(i)]);
     fmt::print(stderr, "\n");
     if (!compute_us.empty()) {
-      std::sort(compute_us.begin(), compute_us.end());
-      auto q = [&](double p) {
-        return compute_us[std::min(compute_us.size() - 1, static_cast<size_t>(p * static_cast<double>(compute_us.size())))];
-      };
+      const proto::Spread c = proto::spread({compute_us.begin(), compute_us.end()});
       fmt::print(stderr, "controller: compute per tick p50 {:.1f} us, p99 {:.1f} us, p99.9 {:.1f} us, max {:.1f} us\n",
-                 q(0.5), q(0.99), q(0.999), compute_us.back());
+                 c.p50, c.p99, c.p999, c.max);
     }
   } catch (const std::exception& e) {
     fmt::print(stderr, "controller: {}\n", e.what());

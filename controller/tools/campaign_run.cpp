@@ -76,7 +76,6 @@ int main(int argc, char** argv) {
   cfg.controller.shaper.boost_end_x_fraction = boost_end_x;
   cfg.seed = seed;
   auto& model = cfg.controller.model;
-  const controller::ClutchModelParams calibration = model;
   model.k1_fill *= k1_scale;
   model.k2_fill *= k2_scale;
   model.f0_n *= f0_scale;
@@ -84,19 +83,15 @@ int main(int argc, char** argv) {
   if (baseline) {
     cfg.controller.shaper.adaptive = false;
   } else {
-    // The adapter's u is relative to the calibration, so its bounds stay the physical ones
-    // whatever the initial condition.
+    // The learning hook starts its adapter from the controller's model, i.e. from this
+    // initial condition: u and the bounds (0.25..4, F0 0.8..1.25) are relative to it, not to
+    // the calibration.
     if (robust) adapter = noise_robust(adapter);
     if (hold_f0) adapter.lo[2] = adapter.hi[2] = 1.0;
     adapter.jacobian.method = jacobian == "rls"   ? controller::JacobianMethod::kRls
                               : jacobian == "lms" ? controller::JacobianMethod::kLms
                                                   : controller::JacobianMethod::kKalman;
-    auto hook = harness::learning_hook(adapter, &log);
-    cfg.after_shift = [hook, calibration](const harness::ShiftRecord& r, controller::ControllerState& cs,
-                                          controller::ControllerParams& cp) {
-      (void)calibration;
-      hook(r, cs, cp);
-    };
+    cfg.after_shift = harness::learning_hook(adapter, &log);
   }
   harness::ClosedLoopResult res;
   const auto wall0 = std::chrono::steady_clock::now();

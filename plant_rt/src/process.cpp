@@ -13,6 +13,7 @@
 #include "clutch_hil/plant/bus_frames.hpp"
 #include "clutch_hil/plant_timing_t.hpp"
 #include "clutch_hil/plant_truth_t.hpp"
+#include "clutch_hil/protocol/spread.hpp"
 
 namespace clutch_hil::plant {
 namespace proto = clutch_hil::protocol;
@@ -29,21 +30,8 @@ int64_t mono_ns() {
   return int64_t{ts.tv_sec} * 1'000'000'000 + ts.tv_nsec;
 }
 
-struct Spread {
-  double p50 = 0, p99 = 0, p999 = 0, max = 0;
-};
-
-Spread spread(std::vector<double> v) {
-  Spread s;
-  if (v.empty()) return s;
-  std::sort(v.begin(), v.end());
-  auto at = [&](double q) { return v[std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())))]; };
-  s.p50 = at(0.5);
-  s.p99 = at(0.99);
-  s.p999 = at(0.999);
-  s.max = v.back();
-  return s;
-}
+using proto::Spread;
+using proto::spread;
 
 }  // namespace
 

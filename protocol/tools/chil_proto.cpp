@@ -29,6 +29,7 @@
 #include "clutch_hil/plant_truth_t.hpp"
 #include "clutch_hil/protocol/frame_log.hpp"
 #include "clutch_hil/protocol/socketcand.hpp"
+#include "clutch_hil/protocol/spread.hpp"
 #include "clutch_hil/protocol/transport.hpp"
 #include "clutch_hil/shift_summary_t.hpp"
 #include "clutch_hil_messages.hpp"
@@ -221,10 +222,9 @@ int cmd_latency(const std::string& bus, int count, int warmup) {
     }
     if (i >= warmup) us.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count());
   }
-  std::sort(us.begin(), us.end());
-  auto q = [&](double p) { return us[std::min(us.size() - 1, static_cast<size_t>(p * static_cast<double>(us.size())))]; };
+  const proto::Spread s = proto::spread(us);
   fmt::print("latency on {}: {} frames, p50 {:.1f} us, p99 {:.1f} us, p99.9 {:.1f} us, max {:.1f} us\n", tx->describe(),
-             us.size(), q(0.5), q(0.99), q(0.999), us.back());
+             us.size(), s.p50, s.p99, s.p999, s.max);
   return 0;
 }
 

@@ -18,13 +18,17 @@ std::vector<double> baseline_commands() {
   return c;
 }
 
+// The "true" clutch: the low-order model with other flow coefficients than the calibration.
+ClutchModelParams true_clutch(ClutchModelParams m) {
+  m.k1_fill *= 1.6;
+  m.k2_fill *= 0.7;
+  return m;
+}
+
 int run_grid(JacobianMethod method, int* worst_updates) {
   const ClutchModelParams calib;
-  ClutchModelParams truth = calib;
-  truth.k1_fill *= 1.6;
-  truth.k2_fill *= 0.7;
   const auto cmd = baseline_commands();
-  const Eigen::Vector2d t_true = model_event_times(cmd, 0.002, 80, truth);
+  const Eigen::Vector2d t_true = model_event_times(cmd, 0.002, 80, true_clutch(calib));
   AdapterParams p;
   p.jacobian.method = method;
   p.identify_f0 = false;
@@ -112,11 +116,8 @@ TEST(Adapter, IdentifiesF0FromRegion4Samples) {
 // noisy shifts, mean over initial conditions and noise seeds.
 TEST(Adapter, NoiseRobustSettingsAverageNoisyDetections) {
   const ClutchModelParams calib;
-  ClutchModelParams truth = calib;
-  truth.k1_fill *= 1.6;
-  truth.k2_fill *= 0.7;
   const auto cmd = baseline_commands();
-  const Eigen::Vector2d t_true = model_event_times(cmd, 0.002, 80, truth);
+  const Eigen::Vector2d t_true = model_event_times(cmd, 0.002, 80, true_clutch(calib));
   auto final_error = [&](const AdapterParams& base) {
     double sum = 0;
     int n = 0;

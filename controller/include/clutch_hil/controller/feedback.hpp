@@ -26,7 +26,6 @@
 // from the clutch's calibrated curve); the crossing is interpolated on a line fitted to
 // the samples around it, and lag compensated.
 #pragma once
-#include <cstddef>
 #include <deque>
 #include <vector>
 
@@ -68,10 +67,6 @@ struct DetectorState {
   double t23_s = -1, t34_s = -1;
   double offset_nm = 0;                // hinge offset c at t23: the tare
 };
-
-// Least-squares line through (t, y)[from, to); false when degenerate (fewer than 3).
-bool fit_line(const std::vector<double>& t, const std::vector<double>& y, size_t from, size_t to, double& slope,
-              double& intercept);
 
 struct HingeFit {
   bool ok = false;
