@@ -62,7 +62,10 @@ std::optional<uint32_t> PlantBusPort::poll_commands(std::chrono::nanoseconds wai
       throw std::runtime_error(fmt::format("CAN receive on {}: {} {}", bus_->describe(), proto::to_string(st), bus_->last_error()));
     wait = std::chrono::nanoseconds(0);
     if (tf.frame.id != proto::TcuVfsCmd::kId) continue;
-    const int64_t now = std::max(tf.timestamp_ns, bus_->now_ns());
+    // In lockstep the TCU's answer is judged on arrival: the plant waits for it, so how long
+    // this process was descheduled before reading it says nothing about the command (its
+    // echo ties it to the period). In real time its age is what a real plant would see.
+    const int64_t now = mode_ == RunMode::kLockstep ? tf.timestamp_ns : std::max(tf.timestamp_ns, bus_->now_ns());
     if (cmd_rx_.on_frame(tf.frame, tf.timestamp_ns, now) == proto::DecodeError::kNone) {
       const auto s = cmd_rx_.latest(now);
       sim_.set_command(s->value.onc_pressure_cmd_kpa * 1e3, s->value.ofg_pressure_cmd_kpa * 1e3);

@@ -27,6 +27,10 @@ int main(int argc, char** argv) {
   app.add_option("--profile", profile_path, "profile CSV (time_s,onc_kpa,ofg_kpa)")->required()->check(CLI::ExistingFile);
   app.add_option("--duration", duration_s, "stop after this much plant time, s (0: when the plant says done)");
   app.add_option("--idle-timeout", idle_timeout_s, "stop when the bus is silent this long, s");
+  bool lockstep = false;
+  app.add_flag("--lockstep", lockstep,
+               "the plant waits for each answer: frames are judged on arrival, not on how long this process was "
+               "descheduled before reading them");
   CLI11_PARSE(app, argc, argv);
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
@@ -44,7 +48,7 @@ int main(int argc, char** argv) {
       }
       if (st != proto::IoStatus::kOk) throw std::runtime_error(fmt::format("receive: {} {}", proto::to_string(st), bus->last_error()));
       last_rx = std::chrono::steady_clock::now();
-      if (auto cmd = tcu.on_frame(tf, std::max(tf.timestamp_ns, bus->now_ns())))
+      if (auto cmd = tcu.on_frame(tf, lockstep ? tf.timestamp_ns : std::max(tf.timestamp_ns, bus->now_ns())))
         if (bus->send(*cmd) != proto::IoStatus::kOk) throw std::runtime_error("send failed: " + bus->last_error());
     }
     const proto::RxCounters all = tcu.counters();

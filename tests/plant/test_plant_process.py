@@ -78,7 +78,7 @@ def lockstep_run(bus, tmp_path, tag, seed, extra=()):
     plant = subprocess.Popen([PLANT, "--config", cfg, "--mode", "lockstep", "--can", bus, "--seed", str(seed),
                               "--lcm", f"file://{log}?mode=w", *extra], stderr=subprocess.PIPE, text=True)
     time.sleep(0.2)
-    tcu = subprocess.run([TCU, "--can", bus, "--profile", BASELINE, "--idle-timeout", "5"], capture_output=True,
+    tcu = subprocess.run([TCU, "--can", bus, "--lockstep", "--profile", BASELINE, "--idle-timeout", "5"], capture_output=True,
                          text=True, timeout=120)
     _, err = plant.communicate(timeout=120)
     assert plant.returncode == 0, err

@@ -25,7 +25,7 @@ def test_lockstep_on_vcan_with_candump_log(tmp_path):
         time.sleep(0.5)
         plant = subprocess.Popen([PLANT, "--config", str(cfg), "--mode", "lockstep", "--can", "vcan0"],
                                  stderr=subprocess.PIPE, text=True)
-        tcu = subprocess.run([TCU, "--can", "vcan0", "--profile", BASELINE, "--idle-timeout", "10"],
+        tcu = subprocess.run([TCU, "--can", "vcan0", "--lockstep", "--profile", BASELINE, "--idle-timeout", "10"],
                              capture_output=True, text=True, timeout=300)
         _, err = plant.communicate(timeout=300)
         time.sleep(0.3)
