@@ -44,7 +44,7 @@ endif()
 
 # plant_rt physics and simulator: real CVODE, no clock, no network.
 add_executable(plant_unit_tests plant/quasi_static_test.cpp plant/energy_test.cpp plant/tolerance_test.cpp
-  plant/off_nominal_profiles_test.cpp plant/configs_and_sensors_test.cpp)
+  plant/off_nominal_profiles_test.cpp plant/configs_and_sensors_test.cpp plant/friction_test.cpp)
 target_compile_definitions(plant_unit_tests PRIVATE CLUTCH_HIL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(plant_unit_tests PRIVATE clutch_plant GTest::gtest_main)
 gtest_discover_tests(plant_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)

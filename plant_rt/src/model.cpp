@@ -286,27 +286,36 @@ void piston_event(const ClutchParams& c, PistonMode& pm, double& x, double& v, c
 
 // Slip of one clutch reached zero: it locks if its static capacity holds the torque the
 // locked driveline needs from it (and the other clutch is not locked: both locked is a
-// kinematic contradiction while the vehicle moves); otherwise its slip reverses.
+// kinematic contradiction while the vehicle moves). Otherwise it slips on in the direction
+// of that torque (Karnopp): a slipping clutch's torque always has the sign of its slip.
+// Not simply "the slip reverses": a root can also be found where the slip only grazes zero
+// (right after a break-away the slip starts from a rounding residue of either sign, so
+// dir * slip may begin at -1e-13 and cross zero at once); a blind reversal there left the
+// clutch transmitting torque against its slip, generating energy.
 void slip_reached_zero(State& x, Modes& m, const Inputs& u, const PlantParams& p, bool onc, bool& locked_up) {
   const DrivelineParams& d = p.driveline;
   const bool other_locked = onc ? m.ofg == FrictionMode::kLocked : m.onc == FrictionMode::kLocked;
   int& dir = onc ? m.onc_dir : m.ofg_dir;
-  if (!other_locked) {
-    Modes trial = m;
-    (onc ? trial.onc : trial.ofg) = FrictionMode::kLocked;
-    State xs = x;
-    xs[ix::kTurbine] = (onc ? d.ratio_2 : d.ratio_1) * xs[ix::kOutput];
-    const Eval e = evaluate(xs, u, p, trial);
-    const ClutchParams& c = onc ? p.onc : p.ofg;
-    const double holding = c.mu_static * c.radius_m * c.faces * (onc ? e.onc.clamp : e.ofg.clamp);
-    if (std::abs(onc ? e.dr.t_onc : e.dr.t_ofg) <= holding) {
-      m = trial;
-      x = xs;
-      locked_up = onc;
-      return;
-    }
+  if (other_locked) {
+    // This clutch's slip is then fixed by the gear ratios: it only passes zero with the car.
+    dir = -dir;
+    return;
   }
-  dir = -dir;
+  Modes trial = m;
+  (onc ? trial.onc : trial.ofg) = FrictionMode::kLocked;
+  State xs = x;
+  xs[ix::kTurbine] = (onc ? d.ratio_2 : d.ratio_1) * xs[ix::kOutput];
+  const Eval e = evaluate(xs, u, p, trial);
+  const ClutchParams& c = onc ? p.onc : p.ofg;
+  const double holding = c.mu_static * c.radius_m * c.faces * (onc ? e.onc.clamp : e.ofg.clamp);
+  const double needed = onc ? e.dr.t_onc : e.dr.t_ofg;
+  if (std::abs(needed) <= holding) {
+    m = trial;
+    x = xs;
+    locked_up = onc;
+    return;
+  }
+  dir = needed >= 0 ? 1 : -1;
 }
 
 // A locked clutch broke away: it slips in the direction of the torque it was carrying.
