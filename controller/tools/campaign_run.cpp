@@ -56,9 +56,15 @@ int main(int argc, char** argv) {
   app.add_option("--max-step", adapter.max_step, "largest theta0 step per update, relative")->check(CLI::PositiveNumber);
   app.add_flag("--identify-f0", adapter.identify_f0, "F0 from the inertia phase (beyond the thesis)");
   bool hold_f0 = false, robust = false;
-  double boost_end_x = 0;
-  app.add_option("--boost-end-x", boost_end_x, "boost lower limit in the position domain: fraction of the stroke")
-      ->check(CLI::Range(0.0, 1.0));
+  double boost_end_x = controller::ShaperParams{}.boost_end_x_fraction;
+  double t23_lag = controller::DetectorParams{}.t23_lag_s;
+  app.add_option("--boost-end-x", boost_end_x,
+                 "boost lower limit in the position domain: fraction of the stroke (0: pressure domain)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  app.add_option("--t23-lag", t23_lag, "t23 detection lag, s (its calibration depends on the boost end)")
+      ->check(CLI::Range(0.0, 0.2))
+      ->capture_default_str();
   app.add_flag("--noise-robust", robust, "adapter settings for noisy detected times (adapter.hpp noise_robust)");
   app.add_flag("--hold-f0", hold_f0, "adapt K1 and K2 only (F0 stays at its initial value)");
   app.add_option("--gain-decay", adapter.gain_decay, "k-th step scaled by N/(N+k); 0: full steps")
@@ -74,6 +80,7 @@ int main(int argc, char** argv) {
   }
   cfg.plant.sequence.repetitions = shifts;
   cfg.controller.shaper.boost_end_x_fraction = boost_end_x;
+  cfg.controller.detector.t23_lag_s = t23_lag;
   cfg.seed = seed;
   auto& model = cfg.controller.model;
   model.k1_fill *= k1_scale;

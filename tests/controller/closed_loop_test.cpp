@@ -107,6 +107,13 @@ TEST(ClosedLoop, StrokePressureLearnedByUnderStroking) {
 // t23 / t34 from torque against the plant's truth on the 9 plants of section 3.3.3, the
 // calibrated (non-learning) controller. The target is p95 within two control
 // periods; what is reached is printed, and the test holds it from getting worse.
+// Printed beside it, the noise limit: the Cramer-Rao bound for locating the plant's *true*
+// clutch-torque curve in time, in white noise of the estimate's own high-frequency
+// scatter, from its first 100 ms (perfect dynamics, the curve's shape known exactly).
+// It comes out at ~1.4 ms sigma: the noise alone would allow the target. What the detector
+// lacks is the curve: the torque's shape at contact varies from plant to plant, and the
+// output shaft answers it through the converter and the shaft (a ~30 ms delay and a
+// converter response that relaxes), which the estimate models only quasi-statically.
 TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
   struct Plant {
     const char* name;
@@ -123,6 +130,13 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
                           {"K_is+10", &plant::ClutchParams::k_iso_npm, 1.1},
                           {"K_is-10", &plant::ClutchParams::k_iso_npm, 0.9}};
   std::vector<double> all23, all34;
+  // Per shift, for the oracle: true clutch torque at every control tick of the fill and
+  // torque phase, the estimate at the same ticks, and the true t23.
+  struct Trace {
+    std::vector<double> t_s, truth_nm, estimate_nm;
+    double t23_s = -1;
+  };
+  std::vector<Trace> traces;
   auto q = [](std::vector<double> v, double f) {
     std::sort(v.begin(), v.end());
     return v.empty() ? -1.0 : v[std::min(v.size() - 1, static_cast<size_t>(f * static_cast<double>(v.size())))];
@@ -133,6 +147,21 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
     cfg.plant.sequence.repetitions = 6;
     cfg.plant.onc.*pl.field *= pl.scale;
     cfg.controller.shaper.learn_p_s = false;
+    Trace cur;
+    cfg.on_tick = [&](const plant::PlantSim& ps, const controller::ControllerState& cs, const controller::ControllerInputs& in) {
+      using controller::Phase;
+      const bool fill = cs.phase == Phase::kBoost || cs.phase == Phase::kStroke || cs.phase == Phase::kTorque;
+      if (fill && in.t_s - cs.current.start_s >= cfg.controller.tare_window_s) {
+        cur.t_s.push_back(in.t_s);
+        cur.truth_nm.push_back(ps.truth().onc.torque_nm);
+        cur.estimate_nm.push_back(cs.onc_torque_raw_nm);
+        if (ps.current_shift().t23_s >= 0) cur.t23_s = ps.current_shift().t23_s;
+      }
+      if (cs.summary_ready) {
+        if (!cs.current.aborted && cur.t23_s >= 0) traces.push_back(cur);
+        cur = Trace{};
+      }
+    };
     const auto r = harness::run_closed_loop(cfg);
     std::vector<double> e23, e34;
     double mean23 = 0;
@@ -153,8 +182,40 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
   }
   std::printf("all plants: t23 |error| p50 %.1f ms p95 %.1f ms; t34 p50 %.1f ms p95 %.1f ms (target p95 4 ms)\n",
               1e3 * q(all23, 0.5), 1e3 * q(all23, 0.95), 1e3 * q(all34, 0.5), 1e3 * q(all34, 0.95));
-  EXPECT_LT(q(all23, 0.5), 0.030);
-  EXPECT_LT(q(all23, 0.95), 0.080);
+  // The oracle. The estimate's scatter: its difference to the truth less that difference's
+  // 21-sample running mean (the slow part is the estimate's dynamic error, not noise).
+  double ss = 0;
+  size_t n = 0;
+  for (const Trace& tr : traces) {
+    for (size_t i = 10; i + 10 < tr.t_s.size(); ++i) {
+      double mean = 0;
+      for (size_t j = i - 10; j <= i + 10; ++j) mean += tr.estimate_nm[j] - tr.truth_nm[j];
+      const double d = tr.estimate_nm[i] - tr.truth_nm[i] - mean / 21.0;
+      ss += d * d;
+      ++n;
+    }
+  }
+  ASSERT_GT(n, 1000u);
+  const double sigma_nm = std::sqrt(ss / static_cast<double>(n));
+  // Cramer-Rao bound on the time shift of a *known* torque curve in that white noise:
+  // var >= sigma^2 / sum T'(t_i)^2 over the samples from t23 to t23 + 100 ms (or the end of
+  // the torque phase). No estimator that does not know the curve can do better.
+  std::vector<double> bound;
+  for (const Trace& tr : traces) {
+    double info = 0;
+    for (size_t i = 1; i + 1 < tr.t_s.size(); ++i) {
+      if (tr.t_s[i] < tr.t23_s || tr.t_s[i] > tr.t23_s + 0.100) continue;
+      const double slope = (tr.truth_nm[i + 1] - tr.truth_nm[i - 1]) / (tr.t_s[i + 1] - tr.t_s[i - 1]);
+      info += slope * slope;
+    }
+    if (info > 0) bound.push_back(sigma_nm / std::sqrt(info));
+  }
+  ASSERT_FALSE(bound.empty());
+  std::printf("noise limit: estimate scatter %.1f N m per sample; Cramer-Rao bound on t23 from t23 + 100 ms of the "
+              "exact curve: sigma p50 %.1f ms (p95 of the error >= %.1f ms), %zu shifts\n",
+              sigma_nm, 1e3 * q(bound, 0.5), 1.96e3 * q(bound, 0.5), bound.size());
+  EXPECT_LT(q(all23, 0.5), 0.020);
+  EXPECT_LT(q(all23, 0.95), 0.040);
   EXPECT_LT(q(all34, 0.5), 0.020);
-  EXPECT_LT(q(all34, 0.95), 0.045);
+  EXPECT_LT(q(all34, 0.95), 0.040);
 }

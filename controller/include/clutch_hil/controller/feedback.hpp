@@ -36,9 +36,12 @@ struct DrivelineCalibration {
   double turbine_inertia_kgm2 = 0.06, output_inertia_kgm2 = 0.05;
   double tc_stall_torque_ratio = 2.0, tc_coupling_sr = 0.88;
   double tc_capacity_nms2 = 3.6e-3;
-  // Quasi-static rise of the turbine torque per N m of on-coming clutch drag in the torque
-  // phase (the converter answering the turbine's slip against the engine); calibrated.
-  double converter_feedback = 0.12;
+  // Rise of the turbine torque per N m of on-coming clutch drag in the torque phase (the
+  // converter answering the turbine's slip against the engine); calibrated. It is not
+  // quasi-static: T_t rises ~0.2 N m per N m at first and relaxes as the engine slows, so
+  // its value depends on how long the drag has acted: 0.12 over a 0.3 s crawling fill,
+  // 0.06 with the shaper's default (position-domain) boost end.
+  double converter_feedback = 0.06;
 };
 
 double converter_torque_ratio(const DrivelineCalibration& c, double speed_ratio);
@@ -50,11 +53,13 @@ double onc_torque_inertia_phase_nm(const DrivelineCalibration& c, double output_
 struct DetectorParams {
   double rise_nm = 5.0;        // t23: the fitted rise needed at the current sample
   double z = 6.0;              // t23: significance of the hinge against a constant
-  double lag_s = 0.012;        // t34: observer + sensor chain lag (calibrated on the rig)
-  // t23: the hinge sits late on the slow, convex start of Region 3 (its first N m are under
-  // the noise), by this much on the nominal plant at the calibrated s2 (calibrated on the
-  // rig against a pressure transducer, as the t34 lag).
-  double t23_lag_s = 0.060;
+  double lag_s = 0.024;        // t34: observer + sensor chain lag (calibrated on the rig)
+  // t23: the hinge sits late on the start of Region 3 (its first N m are under the noise,
+  // and the output shaft answers the clutch's drag through the converter and the shaft),
+  // by this much on the nominal plant with the shaper's default boost end (calibrated on
+  // the rig against a pressure transducer, as the t34 lag). It depends on how the piston
+  // meets the isolation spring: 60 ms after a pressure-domain boost end (a slow crawl).
+  double t23_lag_s = 0.023;
   int average = 5;             // t34: samples averaged before comparing with the ceiling
   double ceiling_margin_nm = 3.0;  // t34: the average must pass the ceiling by this much
   int crossing_fit = 12;       // t34: samples of the line through the crossing
