@@ -25,7 +25,11 @@ struct ClutchTorqueMap {
 };
 
 struct ClosedLoopParams {
-  double torque_phase_s = 0.15;
+  // A short torque phase: the output torque falls toward r2 T_t while the on-coming clutch
+  // takes over, so the longer the hand-over the deeper the dip (150 ms: dip 52-60 N m,
+  // shift 0.62 s; 50 ms: 38-50 N m, 0.52 s, and less clutch energy; a faster on-coming
+  // pressure rise within the phase only deepens it). Calibrated on three plants.
+  double torque_phase_s = 0.05;
   double inertia_phase_s = 0.30;
   double kp_torque_papnm = 600, ki_torque_papnms = 15000;
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;

@@ -53,13 +53,18 @@ double onc_torque_inertia_phase_nm(const DrivelineCalibration& c, double output_
 struct DetectorParams {
   double rise_nm = 5.0;        // t23: the fitted rise needed at the current sample
   double z = 6.0;              // t23: significance of the hinge against a constant
-  double lag_s = 0.024;        // t34: observer + sensor chain lag (calibrated on the rig)
+  // t34: the observer chain's lag less the estimate's lead in the inertia phase (the
+  // off-going clutch vents slower than its modelled decay, so its residual torque reads as
+  // on-coming torque and the ceiling is crossed early); calibrated on the rig. Net < 0.
+  double lag_s = -0.011;
   // t23: the hinge sits late on the start of Region 3 (its first N m are under the noise,
   // and the output shaft answers the clutch's drag through the converter and the shaft),
-  // by this much on the nominal plant with the shaper's default boost end (calibrated on
-  // the rig against a pressure transducer, as the t34 lag). It depends on how the piston
-  // meets the isolation spring: 60 ms after a pressure-domain boost end (a slow crawl).
-  double t23_lag_s = 0.023;
+  // by this much on the nominal plant with the default boost end and torque phase
+  // (calibrated on the rig against a pressure transducer, as the t34 lag). It depends on
+  // how the piston meets the isolation spring and on how steeply the torque phase then
+  // ramps: 60 ms after a pressure-domain boost end (a slow crawl), 23 ms with a 150 ms
+  // torque phase.
+  double t23_lag_s = 0.042;
   int average = 5;             // t34: samples averaged before comparing with the ceiling
   double ceiling_margin_nm = 3.0;  // t34: the average must pass the ceiling by this much
   int crossing_fit = 12;       // t34: samples of the line through the crossing
