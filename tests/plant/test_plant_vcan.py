@@ -21,7 +21,9 @@ def test_lockstep_on_vcan_with_candump_log(tmp_path):
     cfg.write_text("[sequence]\nrepetitions = 1\n")
     log = tmp_path / "bus.log"
     with open(log, "w") as f:
-        dump = subprocess.Popen(["candump", "-L", "vcan0"], stdout=f)
+        # -r: a deep receive queue; in the VM (emulated CPU, log on 9p) candump with the
+        # default one dropped a frame now and then (CI: 701 speeds against 700 observers).
+        dump = subprocess.Popen(["candump", "-r", "8388608", "-L", "vcan0"], stdout=f)
         time.sleep(0.5)
         plant = subprocess.Popen([PLANT, "--config", str(cfg), "--mode", "lockstep", "--can", "vcan0"],
                                  stderr=subprocess.PIPE, text=True)
@@ -42,5 +44,6 @@ def test_lockstep_on_vcan_with_candump_log(tmp_path):
         assert r["status"] == "ok", r
         by_msg[r["message"]] = by_msg.get(r["message"], 0) + 1
     # Every 2 ms period has speeds, the observer and the answering command.
-    assert by_msg["TCM_Speeds"] == by_msg["TCM_TorqueObs"] == by_msg["TCU_VfsCmd"] > 500
+    periods = {m: by_msg.get(m, 0) for m in ("TCM_Speeds", "TCM_TorqueObs", "TCU_VfsCmd")}
+    assert len(set(periods.values())) == 1 and periods["TCM_Speeds"] > 500, periods
     assert by_msg["ECM_Engine"] > 100 and by_msg["PLANT_Status"] > 50
