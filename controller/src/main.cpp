@@ -56,6 +56,7 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
     const char* key;
     Dim dim;
     double* target;
+    bool may_be_negative = false;  // a calibrated offset (the t34 "lag" is a lead by default)
   };
   const Key keys[] = {
       {"model", "k1_fill", Dim::kFlowLaminar, &p.model.k1_fill},
@@ -78,7 +79,7 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
       {"loops", "torque_phase", Dim::kTime, &p.loops.torque_phase_s},
       {"loops", "inertia_phase", Dim::kTime, &p.loops.inertia_phase_s},
       {"loops", "lock_pressure", Dim::kPressure, &p.loops.lock_pa},
-      {"detector", "lag", Dim::kTime, &p.detector.lag_s},
+      {"detector", "lag", Dim::kTime, &p.detector.lag_s, true},
       {"detector", "t23_lag", Dim::kTime, &p.detector.t23_lag_s},
       {"schedule", "shift_speed_base", Dim::kSpeed, &p.shift_speed_base_mps},
       {"schedule", "shift_speed_per_pedal", Dim::kSpeed, &p.shift_speed_per_pedal_mps},  // per unit of pedal
@@ -111,8 +112,11 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
         throw std::runtime_error(fmt::format("{}:{}: {} must be a number (SI) or a \"value unit\" string, {}", path,
                                              value.source().begin.line, name, units::dim_name(found->dim)));
       }
-      if (!std::isfinite(v) || v < 0)
+      if (!std::isfinite(v) || (v < 0 && !found->may_be_negative))
         throw std::runtime_error(fmt::format("{}:{}: {} must be a non-negative finite value", path, value.source().begin.line, name));
+      if (found->dim == Dim::kFraction && v > 1)
+        throw std::runtime_error(fmt::format("{}:{}: {} must be a fraction from 0 to 1 (or 0 % to 100 %)", path,
+                                             value.source().begin.line, name));
       *found->target = v;
     }
   }

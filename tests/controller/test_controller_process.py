@@ -67,8 +67,9 @@ def test_a_corrupt_learned_state_is_refused_and_kept_aside(hub, tmp_path):
 
 def test_controller_config_takes_units(tmp_path):
     cfg = tmp_path / "c.toml"
-    cfg.write_text('[shaper]\nbaseline_stroke_pressure = "20.3 psi"\nbaseline_boost = "100 ms"\n'
-                   '[model]\nx_free = "0.6 mm"\nk1_fill = "1.76e-10 m3/(s*Pa)"\n')
+    cfg.write_text('[shaper]\nbaseline_stroke_pressure = "20.3 psi"\nbaseline_boost = "100 ms"\nboost_end_x_fraction = "5 %"\n'
+                   '[model]\nx_free = "0.6 mm"\nk1_fill = "1.76e-10 m3/(s*Pa)"\n'
+                   '[detector]\nlag = "-11 ms"\n')  # the t34 lag is a calibrated offset: it may be a lead
     r = subprocess.run([CTL, "--config", str(cfg), "--can", "socketcand://127.0.0.1:1/vcan0"], capture_output=True,
                        text=True, timeout=30)
     # Past the config: it fails only on the (absent) bus.
@@ -84,6 +85,8 @@ def test_controller_config_takes_units(tmp_path):
     ("[model]\nf0 = \"-5 N\"\n", "model.f0 must be a non-negative finite value"),
     ("[loops]\ntorque_phase = \"150 parsecs\"\n", "unknown unit 'parsecs' (expected a time (s))"),
     ("[model]\narea = true\n", "model.area must be a number (SI) or a \"value unit\" string"),
+    ("[shaper]\nboost_end_x_fraction = \"120 %\"\n", "shaper.boost_end_x_fraction must be a fraction from 0 to 1"),
+    ("[shaper]\nboost_end_x_fraction = \"5 ms\"\n", "'ms' is a time (s), but shaper.boost_end_x_fraction is a fraction"),
 ])
 def test_bad_controller_config_is_refused(tmp_path, text, message):
     cfg = tmp_path / "c.toml"
