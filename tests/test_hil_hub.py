@@ -25,7 +25,7 @@ SHIFTS = 3
 
 # Real time against lockstep, per shift. The detected times (fill delay, e_t23, e_t34) are
 # allowed most: a one-tick change of the command history moves them by up to their own
-# scatter against the plant's truth (t23 p95 ~50 ms, t34 p95 ~30 ms). Under load (the CI's
+# scatter against the plant's truth (t23 p95 ~20 ms, t34 p95 ~30 ms). Under load (the CI's
 # 2 cores running other tests) real time has more late ticks, and a held command moves the
 # events more (measured there: shift time 36 ms, t23 63 ms); a sequencing or unit error
 # moves them by hundreds of ms.

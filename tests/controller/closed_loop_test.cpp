@@ -130,7 +130,7 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
                           {"K_is+10", &plant::ClutchParams::k_iso_npm, 1.1},
                           {"K_is-10", &plant::ClutchParams::k_iso_npm, 0.9}};
   std::vector<double> all23, all34;
-  // Per shift, for the oracle: true clutch torque at every control tick of the fill and
+  // Per shift, for the noise limit: true clutch torque at every control tick of the fill and
   // torque phase, the estimate at the same ticks, and the true t23.
   struct Trace {
     std::vector<double> t_s, truth_nm, estimate_nm;
@@ -182,7 +182,7 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
   }
   std::printf("all plants: t23 |error| p50 %.1f ms p95 %.1f ms; t34 p50 %.1f ms p95 %.1f ms (target p95 4 ms)\n",
               1e3 * q(all23, 0.5), 1e3 * q(all23, 0.95), 1e3 * q(all34, 0.5), 1e3 * q(all34, 0.95));
-  // The oracle. The estimate's scatter: its difference to the truth less that difference's
+  // The noise limit. The estimate's scatter: its difference to the truth less that difference's
   // 21-sample running mean (the slow part is the estimate's dynamic error, not noise).
   double ss = 0;
   size_t n = 0;
@@ -212,7 +212,7 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
   }
   ASSERT_FALSE(bound.empty());
   std::printf("noise limit: estimate scatter %.1f N m per sample; Cramer-Rao bound on t23 from t23 + 100 ms of the "
-              "exact curve: sigma p50 %.1f ms (p95 of the error >= %.1f ms), %zu shifts\n",
+              "exact curve: sigma p50 %.1f ms (1.96 sigma: %.1f ms), %zu shifts\n",
               sigma_nm, 1e3 * q(bound, 0.5), 1.96e3 * q(bound, 0.5), bound.size());
   EXPECT_LT(q(all23, 0.5), 0.020);
   EXPECT_LT(q(all23, 0.95), 0.040);

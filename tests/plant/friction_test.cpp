@@ -13,10 +13,10 @@
 #include <vector>
 
 #include "clutch_hil/plant/config.hpp"
-#include "clutch_hil/plant/profile.hpp"
-#include "clutch_hil/plant/sim.hpp"
+#include "plant_test_util.hpp"
 
 using namespace clutch_hil::plant;
+using clutch_hil::plant::testing::play_profile;
 
 namespace {
 
@@ -56,15 +56,11 @@ FrictionTally run(PlantParams p, const Profile& profile) {
   p.sequence.repetitions = 2;
   PlantSim sim(p, 7);
   FrictionTally t;
-  while (!sim.done()) {
-    const bool resetting = sim.phase() == SequencePhase::kResetting;
-    const auto pt = profile.at(resetting ? 0.0 : sim.time_s() - sim.current_shift().start_s);
-    sim.set_command(resetting ? 0.0 : pt.onc_pa, pt.ofg_pa);
-    sim.step();
+  play_profile(sim, profile, [&] {
     const Outputs o = sim.truth();
     tally(o.onc, sim.modes().onc == FrictionMode::kSlip, t);
     tally(o.ofg, sim.modes().ofg == FrictionMode::kSlip, t);
-  }
+  });
   t.mode_switches = sim.mode_switches();
   return t;
 }

@@ -34,6 +34,20 @@ struct ShiftRun {
 
 inline std::string profile_path(const std::string& name) { return std::string(CLUTCH_HIL_SOURCE_DIR) + "/plant_rt/profiles/" + name; }
 
+// Plays `profile` open loop from the start of every shift of the sequence (the on-coming
+// clutch gets no command while the bench resets) until it ends; on_tick() after each tick.
+template <class OnTick>
+void play_profile(PlantSim& sim, const Profile& profile, OnTick&& on_tick) {
+  while (!sim.done()) {
+    const bool resetting = sim.phase() == SequencePhase::kResetting;
+    const double since = resetting ? 0.0 : sim.time_s() - sim.current_shift().start_s;
+    const auto pt = profile.at(since);
+    sim.set_command(resetting ? 0.0 : pt.onc_pa, pt.ofg_pa);
+    sim.step();
+    on_tick();
+  }
+}
+
 // Runs the first shift of a sequence under `profile` and returns its figures.
 // release_s: when the profile starts releasing the off-going clutch (end of the window in
 // which the output-torque disturbance of the fill is measured).
@@ -42,19 +56,14 @@ inline ShiftRun run_shift(PlantParams p, const Profile& profile, double after_lo
   p.sequence.settle_s = after_lockup_s;
   PlantSim sim(p, 7);
   ShiftRun r;
-  while (!sim.done()) {
-    const bool resetting = sim.phase() == SequencePhase::kResetting;
-    const double since = resetting ? 0.0 : sim.time_s() - sim.current_shift().start_s;
-    const auto pt = profile.at(since);
-    sim.set_command(resetting ? 0.0 : pt.onc_pa, pt.ofg_pa);
-    sim.step();
-    if (sim.phase() == SequencePhase::kResetting || sim.done()) continue;
+  play_profile(sim, profile, [&] {
+    if (sim.phase() == SequencePhase::kResetting || sim.done()) return;
     const Outputs o = sim.truth();
     const State& x = sim.state();
     Sample s{sim.time_s() - sim.current_shift().start_s, o.onc.chamber_pa, sim.onc_cmd_pa(), x[ix::kOncX],
              x[ix::kTurbine], x[ix::kOutput], o.shaft_torque_nm, o.kinetic_energy_j, o.onc.capacity_nm, x, o.onc.region};
     r.samples.push_back(s);
-  }
+  });
   r.truth = sim.finished_shifts().at(0);
   r.mode_switches = sim.mode_switches();
   const double lock = r.truth.lockup_s < 0 ? 1e9 : r.truth.lockup_s - r.truth.start_s;
