@@ -55,9 +55,11 @@ ControllerInputs ControllerBusPort::inputs(int64_t now, double t_s) const {
   ControllerInputs in;
   in.t_s = t_s;
   if (auto s = speeds_.latest(now)) {
-    in.speeds_fresh = s->fresh && s->value.turbine_speed_valid && s->value.output_speed_valid;
+    // All three: the driveline observer needs the wheel speed as much as the other two.
+    in.speeds_fresh = s->fresh && s->value.turbine_speed_valid && s->value.output_speed_valid && s->value.wheel_speed_valid;
     in.turbine_radps = s->value.turbine_speed_rpm * kRpmToRadps;
     in.output_radps = s->value.output_speed_rpm * kRpmToRadps;
+    in.wheel_radps = s->value.wheel_speed_rpm * kRpmToRadps;
   }
   if (auto o = obs_.latest(now)) {
     in.observer_fresh = o->fresh;

@@ -11,10 +11,13 @@ double converter_torque_ratio(const DrivelineCalibration& c, double sr) {
   return c.tc_stall_torque_ratio - (c.tc_stall_torque_ratio - 1.0) * std::max(0.0, sr) / c.tc_coupling_sr;
 }
 
-double turbine_torque_nm(const DrivelineCalibration& c, double w_e, double w_t) {
+double pump_torque_nm(const DrivelineCalibration& c, double w_e, double w_t) {
   const double sr = w_t / std::max(w_e, 1.0);
-  const double pump = c.tc_capacity_nms2 * (1.0 - std::pow(std::min(sr, 1.5), 8)) * w_e * std::abs(w_e);
-  return converter_torque_ratio(c, sr) * pump;
+  return c.tc_capacity_nms2 * (1.0 - std::pow(std::min(sr, 1.5), 8)) * w_e * std::abs(w_e);
+}
+
+double turbine_torque_nm(const DrivelineCalibration& c, double w_e, double w_t) {
+  return converter_torque_ratio(c, w_t / std::max(w_e, 1.0)) * pump_torque_nm(c, w_e, w_t);
 }
 
 double onc_torque_torque_phase_nm(const DrivelineCalibration& c, double t_t, double a_t, double a_o, double t_os) {
@@ -127,6 +130,7 @@ void detector_add(DetectorState& s, double t, double torque, double ceiling_nm, 
   s.torque_nm.push_back(torque);
   const size_t n = s.t_s.size();
   if (s.t23_s < 0) {
+    if (!p.t23_from_hinge) return;
     const HingeFit h = fit_hinge(s.t_s, s.torque_nm);
     if (!h.ok) return;
     const double rise = h.slope * (t - h.tau_s);

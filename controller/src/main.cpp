@@ -81,6 +81,8 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
       {"loops", "lock_pressure", Dim::kPressure, &p.loops.lock_pa},
       {"detector", "lag", Dim::kTime, &p.detector.lag_s, true},
       {"detector", "t23_lag", Dim::kTime, &p.detector.t23_lag_s},
+      {"detector", "onset_lag", Dim::kTime, &p.onset.lag_s, true},
+      {"detector", "onset_threshold", Dim::kDimensionless, &p.onset.z},
       {"schedule", "shift_speed_base", Dim::kSpeed, &p.shift_speed_base_mps},
       {"schedule", "shift_speed_per_pedal", Dim::kSpeed, &p.shift_speed_per_pedal_mps},  // per unit of pedal
   };
@@ -89,9 +91,9 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
     if (!t) throw std::runtime_error(fmt::format("{}: '{}' must be a [section]", path, section.str()));
     for (const auto& [key, value] : *t) {
       const std::string s(section.str()), k(key.str());
-      if (s == "strategy" && k == "adaptive") {
-        if (!value.is_boolean()) throw std::runtime_error(fmt::format("{}: strategy.adaptive must be true or false", path));
-        p.shaper.adaptive = *value.value<bool>();
+      if ((s == "strategy" && k == "adaptive") || (s == "detector" && k == "driveline_observer")) {
+        if (!value.is_boolean()) throw std::runtime_error(fmt::format("{}: {}.{} must be true or false", path, s, k));
+        (s == "strategy" ? p.shaper.adaptive : p.use_driveline_observer) = *value.value<bool>();
         continue;
       }
       const Key* found = nullptr;

@@ -37,6 +37,15 @@ double region3_ceiling_nm(const ControllerParams& p, double slip_radps) {
 
 bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
 
+// The detector finds t23 itself (hinge) unless the onset test runs in this shift; the
+// test ends with the torque phase (its model is 1st gear's), and should an aborted or
+// odd shift leave it without an onset by then, the hinge still has every sample.
+DetectorParams detector_params(const ControllerState& s, const ControllerParams& p) {
+  DetectorParams d = p.detector;
+  if (s.onset.ready && s.phase < Phase::kInertia) d.t23_from_hinge = false;
+  return d;
+}
+
 void finish(ControllerState& s, const ControllerInputs& in, bool aborted, const std::string& why) {
   ShiftSummary& m = s.current;
   m.aborted = aborted;
@@ -145,6 +154,27 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
   }
 
   s.est = estimator_step(s.est, s.onc_cmd_pa, in.oil_temp_c, dt, p.model);
+  // The driveline observer's model holds while 1st gear does: between the reset to 1st and
+  // the end of the torque phase. It starts again from the measurements after each reset.
+  {
+    const bool first_gear = s.phase == Phase::kIdle || s.phase == Phase::kBoost || s.phase == Phase::kStroke ||
+                            s.phase == Phase::kTorque;
+    const bool measured = in.speeds_fresh && in.engine_fresh && in.observer_fresh;
+    if (!p.use_driveline_observer || !first_gear || in.sequence_reset || in.gear_engaged != 1 || !measured) {
+      s.driveline.initialised = false;
+    } else {
+      const DrivelineObserverInputs oi{in.engine_radps,    in.output_radps,       in.turbine_radps,
+                                       in.wheel_radps,     in.engine_torque_nm,   in.observer_torque_nm};
+      s.driveline = s.driveline.initialised
+                        ? driveline_observer_step(s.driveline, oi, s.phase == Phase::kIdle, dt, p.driveline, p.observer)
+                        : driveline_observer_init(oi, p.driveline, p.observer);
+      // Through the fill, until t23 is found, the zero-torque twin feeds the onset test.
+      if (shifting(s.phase) && s.zero_torque.initialised && s.detector.t23_s < 0) {
+        s.zero_torque = driveline_observer_step(s.zero_torque, oi, true, dt, p.driveline, p.observer);
+        if (in.t_s - s.current.start_s >= p.tare_window_s) onset_glr_add(s.onset, in.t_s, s.zero_torque, p.onset);
+      }
+    }
+  }
   // The converter maps are steep near coupling, so the turbine torque from two noisy,
   // differently sampled speeds wanders by a few N m; while idle it is low-passed, and from
   // the start of a shift it is frozen (the pedal is held through a shift on this bench):
@@ -169,13 +199,17 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     // The inertia terms too are frozen: with 1st engaged the driveline accelerates with the
     // car (slowly changing), while the derivative of edge-timed speeds is noise of tens of
     // rad/s^2, which r1 J_t / (r1 - r2) would turn into several N m.
-    s.onc_torque_raw_nm = onc_torque_torque_phase_nm(p.driveline, s.turbine_torque_ref_nm, s.a_t_ref, s.a_o_ref,
-                                                     in.observer_torque_nm);
-    // The frozen turbine torque misses the converter's answer to the clutch's drag (the
-    // turbine slows against the engine, so T_t rises by kappa T_onc): T_os falls by
-    // (r1 - r2 - r1 kappa) per N m of clutch torque, not by (r1 - r2).
-    const DrivelineCalibration& dc = p.driveline;
-    s.onc_torque_raw_nm *= (dc.ratio_1 - dc.ratio_2) / (dc.ratio_1 - dc.ratio_2 - dc.ratio_1 * dc.converter_feedback);
+    if (s.driveline.initialised) {
+      s.onc_torque_raw_nm = s.driveline.clutch_torque_nm();
+    } else {
+      s.onc_torque_raw_nm = onc_torque_torque_phase_nm(p.driveline, s.turbine_torque_ref_nm, s.a_t_ref, s.a_o_ref,
+                                                       in.observer_torque_nm);
+      // The frozen turbine torque misses the converter's answer to the clutch's drag (the
+      // turbine slows against the engine, so T_t rises by kappa T_onc): T_os falls by
+      // (r1 - r2 - r1 kappa) per N m of clutch torque, not by (r1 - r2).
+      const DrivelineCalibration& dc = p.driveline;
+      s.onc_torque_raw_nm *= (dc.ratio_1 - dc.ratio_2) / (dc.ratio_1 - dc.ratio_2 - dc.ratio_1 * dc.converter_feedback);
+    }
     // Tare before t23: the plain mean since the fill started (the clutch has no capacity
     // yet); from t23 on, the offset of the detector's hinge, fitted on the same samples.
     if ((s.phase == Phase::kBoost || s.phase == Phase::kStroke) && s.detector.t23_s < 0) {
@@ -184,12 +218,21 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     }
     if (s.detector.t23_s >= 0) s.tare_nm = s.detector.offset_nm;
   }
+  // t23 from the onset test: the tare is the estimate's mean before the onset.
+  if (s.onset.detected && s.detector.t23_s < 0 && shifting(s.phase)) {
+    s.detector.t23_s = s.onset.onset_s - p.onset.lag_s;
+    double sum = 0;
+    int n = 0;
+    for (size_t i = 0; i < s.detector.t_s.size() && s.detector.t_s[i] < s.onset.onset_s; ++i, ++n) sum += s.detector.torque_nm[i];
+    s.detector.offset_nm = n > 0 ? sum / n : 0.0;
+    s.tare_nm = s.detector.offset_nm;
+  }
   s.onc_torque_est_nm = s.onc_torque_raw_nm - s.tare_nm;
 
   abort_on_bad_input(s, in, faults, p);
 
   const DrivelineCalibration& d = p.driveline;
-  const double v_mps = in.output_radps / p.final_drive * p.wheel_radius_m;
+  const double v_mps = in.output_radps / p.driveline.final_drive * p.wheel_radius_m;
   switch (s.phase) {
     case Phase::kIdle: {
       s.onc_cmd_pa = 0;
@@ -216,13 +259,15 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.a_o_ref = s.a_o_slow;
         s.t_inertia_start_s = -1;
         s.ofg_at_handover_nm = 0;
+        s.zero_torque = s.driveline;
+        s.onset = s.zero_torque.initialised ? onset_glr_start(s.zero_torque, p.driveline, dt, p.onset) : OnsetGlrState{};
       }
       break;
     }
     case Phase::kBoost:
     case Phase::kStroke: {
       if (in.t_s - s.current.start_s >= p.tare_window_s)
-        detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), p.detector);
+        detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), detector_params(s, p));
       s.onc_cmd_pa = shaper_command(s.shaper, s.est, p.model, s.detector.t23_s >= 0, in.t_s, dt, s.theta1, p.shaper);
       s.ofg_cmd_pa = p.line_pa;
       s.phase = s.shaper.stage == ShaperStage::kBoost ? Phase::kBoost : Phase::kStroke;
@@ -234,7 +279,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       break;
     }
     case Phase::kTorque: {
-      detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), p.detector);
+      detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), detector_params(s, p));
       const double tt = std::max(0.0, s.turbine_torque_ref_nm);
       const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.torque_phase_s);
       const double target = tt * frac;
@@ -246,20 +291,25 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       s.onc_cmd_pa = std::clamp(std::max(ff + fb, s.stroke_floor_pa), 0.0, p.line_pa);
       const double still = std::max(p.loops.ofg_floor_nm, (tt - std::max(0.0, s.onc_torque_est_nm)) * p.loops.ofg_margin);
       s.ofg_cmd_pa = std::min(p.line_pa, p.ofg_map.pressure_for(still, 0.0));
-      if (frac >= 1.0 || s.onc_torque_est_nm >= 0.95 * tt) {
+      // Not before the on-coming clutch is seen to carry torque: where the model's t23 came
+      // early (the torque phase began on it), releasing the off-going clutch on time alone
+      // would leave the engine with neither (flare); max_shift_s bounds the wait.
+      if (s.detector.t23_s >= 0 && (frac >= 1.0 || s.onc_torque_est_nm >= 0.95 * tt)) {
         s.phase = Phase::kInertia;
         s.phase_start_s = in.t_s;
         s.t_inertia_start_s = in.t_s;
         s.w_o_at_inertia = in.output_radps;
-        const double kappa = d.converter_feedback;
-        s.ofg_at_handover_nm = std::max(0.0, tt + (kappa - 1.0) * std::max(0.0, s.onc_torque_est_nm));
+        // What the off-going clutch still carries: the turbine torque less the on-coming's.
+        const double tt_now = s.driveline.initialised ? driveline_turbine_torque_nm(s.driveline, p.driveline)
+                                                       : tt + d.converter_feedback * std::max(0.0, s.onc_torque_est_nm);
+        s.ofg_at_handover_nm = std::max(0.0, tt_now - std::max(0.0, s.onc_torque_est_nm));
       }
       break;
     }
     case Phase::kInertia: {
       // The first samples after the hand-over: the off-going clutch's venting is least known.
       if (in.t_s - s.t_inertia_start_s >= p.ofg_release_s)
-        detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), p.detector);
+        detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), detector_params(s, p));
       const double tt = std::max(0.0, s.turbine_torque_ref_nm);
       const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.inertia_phase_s);
       const double sr_target = d.ratio_1 + (d.ratio_2 - d.ratio_1) * frac;

@@ -104,16 +104,46 @@ TEST(ClosedLoop, StrokePressureLearnedByUnderStroking) {
   EXPECT_EQ(r.rejected_frames, 0u);
 }
 
+// The clutch torque the controller closes its torque phase on, against the plant's truth
+// (nominal plant, real CVODE plant over the memory bus): the driveline observer's against
+// the quasi-static balance's, from the true t23 to the end of the torque phase, where the
+// clutch's drag moves the shaft, the converter and the turbine together.
+TEST(ClosedLoop, DrivelineObserverTracksThePlantsClutchTorqueBetterThanTheBalance) {
+  auto rms_error = [](bool observer) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.repetitions = 4;
+    cfg.controller.shaper.learn_p_s = false;
+    cfg.controller.use_driveline_observer = observer;
+    double ss = 0;
+    size_t n = 0;
+    cfg.on_tick = [&](const plant::PlantSim& ps, const controller::ControllerState& cs, const controller::ControllerInputs&) {
+      if (cs.phase != controller::Phase::kTorque && cs.phase != controller::Phase::kStroke) return;
+      if (ps.current_shift().t23_s < 0) return;
+      ss += std::pow(cs.onc_torque_est_nm - ps.truth().onc.torque_nm, 2);
+      ++n;
+    };
+    const auto r = harness::run_closed_loop(cfg);
+    EXPECT_EQ(r.rejected_frames, 0u);
+    EXPECT_GT(n, 50u);
+    return std::sqrt(ss / static_cast<double>(std::max<size_t>(1, n)));
+  };
+  const double with_observer = rms_error(true), with_balance = rms_error(false);
+  std::printf("clutch torque error from t23 to the inertia phase, nominal plant, 4 shifts: driveline observer %.1f N m "
+              "rms, quasi-static balance %.1f N m rms\n",
+              with_observer, with_balance);
+  EXPECT_LT(with_observer, 0.7 * with_balance);
+}
+
 // t23 / t34 from torque against the plant's truth on the 9 plants of section 3.3.3, the
 // calibrated (non-learning) controller. The target is p95 within two control
 // periods; what is reached is printed, and the test holds it from getting worse.
-// Printed beside it, the noise limit: the Cramer-Rao bound for locating the plant's *true*
-// clutch-torque curve in time, in white noise of the estimate's own high-frequency
-// scatter, from its first 100 ms (perfect dynamics, the curve's shape known exactly).
-// It comes out at ~1.4 ms sigma: the noise alone would allow the target. What the detector
-// lacks is the curve: the torque's shape at contact varies from plant to plant, and the
-// output shaft answers it through the converter and the shaft (a ~30 ms delay and a
-// converter response that relaxes), which the estimate models only quasi-statically.
+// Printed beside it, what the sensors allow: the Cramer-Rao bound on the onset time of
+// each shift's true torque ramp (its slope over the first 20 ms) seen through the
+// driveline and the sensors' noise, from the onset test's own signatures (the
+// information in the 25 samples after the onset, with the ramp's slope unknown and
+// known). It is several ms: the output shaft's 5.5 Hz mode and the converter pass a
+// ramp's corner only softly, so locating it within 4 ms needs a steeper onset than the
+// default fill gives (about 2000 N m/s; the fill makes 200-700).
 TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
   struct Plant {
     const char* name;
@@ -130,11 +160,12 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
                           {"K_is+10", &plant::ClutchParams::k_iso_npm, 1.1},
                           {"K_is-10", &plant::ClutchParams::k_iso_npm, 0.9}};
   std::vector<double> all23, all34;
-  // Per shift, for the noise limit: true clutch torque at every control tick of the fill and
-  // torque phase, the estimate at the same ticks, and the true t23.
+  // Per shift, for the bound: the true clutch torque over the 20 ms after the true t23,
+  // and the onset test's information matrix (sums of u' S^-1 u over the samples).
   struct Trace {
-    std::vector<double> t_s, truth_nm, estimate_nm;
+    std::vector<double> t_s, truth_nm;
     double t23_s = -1;
+    Eigen::Matrix2d info = Eigen::Matrix2d::Zero();
   };
   std::vector<Trace> traces;
   auto q = [](std::vector<double> v, double f) {
@@ -151,14 +182,14 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
     cfg.on_tick = [&](const plant::PlantSim& ps, const controller::ControllerState& cs, const controller::ControllerInputs& in) {
       using controller::Phase;
       const bool fill = cs.phase == Phase::kBoost || cs.phase == Phase::kStroke || cs.phase == Phase::kTorque;
-      if (fill && in.t_s - cs.current.start_s >= cfg.controller.tare_window_s) {
+      if (fill && ps.current_shift().t23_s >= 0 && in.t_s <= ps.current_shift().t23_s + 0.020) {
+        cur.t23_s = ps.current_shift().t23_s;
         cur.t_s.push_back(in.t_s);
         cur.truth_nm.push_back(ps.truth().onc.torque_nm);
-        cur.estimate_nm.push_back(cs.onc_torque_raw_nm);
-        if (ps.current_shift().t23_s >= 0) cur.t23_s = ps.current_shift().t23_s;
+        if (cs.onset.info.size() > 25) cur.info = cs.onset.info[25];
       }
       if (cs.summary_ready) {
-        if (!cs.current.aborted && cur.t23_s >= 0) traces.push_back(cur);
+        if (!cs.current.aborted && cur.t_s.size() >= 5) traces.push_back(cur);
         cur = Trace{};
       }
     };
@@ -182,40 +213,31 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
   }
   std::printf("all plants: t23 |error| p50 %.1f ms p95 %.1f ms; t34 p50 %.1f ms p95 %.1f ms (target p95 4 ms)\n",
               1e3 * q(all23, 0.5), 1e3 * q(all23, 0.95), 1e3 * q(all34, 0.5), 1e3 * q(all34, 0.95));
-  // The noise limit. The estimate's scatter: its difference to the truth less that difference's
-  // 21-sample running mean (the slow part is the estimate's dynamic error, not noise).
-  double ss = 0;
-  size_t n = 0;
+  // The bound. Mean b g(t - tau) in white innovations: d/dtau = -b f (a ramp's onset
+  // moved is a step), d/db = g, so the Fisher matrix of (tau, b) is
+  // [[b^2 I_ff, -b I_fg], [-b I_fg, I_gg]] and var(tau) >= I_gg / (b^2 (I_ff I_gg - I_fg^2)).
+  std::vector<double> bound_free, bound_known, slopes;
   for (const Trace& tr : traces) {
-    for (size_t i = 10; i + 10 < tr.t_s.size(); ++i) {
-      double mean = 0;
-      for (size_t j = i - 10; j <= i + 10; ++j) mean += tr.estimate_nm[j] - tr.truth_nm[j];
-      const double d = tr.estimate_nm[i] - tr.truth_nm[i] - mean / 21.0;
-      ss += d * d;
-      ++n;
+    const double n_s = static_cast<double>(tr.t_s.size());
+    double st = 0, sy = 0, stt = 0, sty = 0;
+    for (size_t i = 0; i < tr.t_s.size(); ++i) {
+      const double t = tr.t_s[i] - tr.t23_s;
+      st += t, sy += tr.truth_nm[i], stt += t * t, sty += t * tr.truth_nm[i];
     }
+    const double b = (n_s * sty - st * sy) / (n_s * stt - st * st);
+    const Eigen::Matrix2d& info = tr.info;
+    const double det = info(0, 0) * info(1, 1) - info(0, 1) * info(0, 1);
+    if (b <= 0 || info(1, 1) <= 0 || det <= 0) continue;
+    slopes.push_back(b);
+    bound_free.push_back(std::sqrt(info(0, 0) / (b * b * det)));
+    bound_known.push_back(1.0 / (b * std::sqrt(info(1, 1))));
   }
-  ASSERT_GT(n, 1000u);
-  const double sigma_nm = std::sqrt(ss / static_cast<double>(n));
-  // Cramer-Rao bound on the time shift of a *known* torque curve in that white noise:
-  // var >= sigma^2 / sum T'(t_i)^2 over the samples from t23 to t23 + 100 ms (or the end of
-  // the torque phase). No estimator that does not know the curve can do better.
-  std::vector<double> bound;
-  for (const Trace& tr : traces) {
-    double info = 0;
-    for (size_t i = 1; i + 1 < tr.t_s.size(); ++i) {
-      if (tr.t_s[i] < tr.t23_s || tr.t_s[i] > tr.t23_s + 0.100) continue;
-      const double slope = (tr.truth_nm[i + 1] - tr.truth_nm[i - 1]) / (tr.t_s[i + 1] - tr.t_s[i - 1]);
-      info += slope * slope;
-    }
-    if (info > 0) bound.push_back(sigma_nm / std::sqrt(info));
-  }
-  ASSERT_FALSE(bound.empty());
-  std::printf("noise limit: estimate scatter %.1f N m per sample; Cramer-Rao bound on t23 from t23 + 100 ms of the "
-              "exact curve: sigma p50 %.1f ms (1.96 sigma: %.1f ms), %zu shifts\n",
-              sigma_nm, 1e3 * q(bound, 0.5), 1.96e3 * q(bound, 0.5), bound.size());
-  EXPECT_LT(q(all23, 0.5), 0.020);
-  EXPECT_LT(q(all23, 0.95), 0.040);
-  EXPECT_LT(q(all34, 0.5), 0.020);
-  EXPECT_LT(q(all34, 0.95), 0.040);
+  ASSERT_GT(bound_free.size(), 40u);
+  std::printf("what the sensors allow: true onset slopes p50 %.0f N m/s; Cramer-Rao bound on the onset from the 50 ms "
+              "after it: sigma p50 %.1f ms (slope unknown), %.1f ms (slope known), %zu shifts\n",
+              q(slopes, 0.5), 1e3 * q(bound_free, 0.5), 1e3 * q(bound_known, 0.5), bound_free.size());
+  EXPECT_LT(q(all23, 0.5), 0.008);
+  EXPECT_LT(q(all23, 0.95), 0.030);
+  EXPECT_LT(q(all34, 0.5), 0.012);
+  EXPECT_LT(q(all34, 0.95), 0.030);
 }

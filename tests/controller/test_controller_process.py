@@ -69,7 +69,8 @@ def test_controller_config_takes_units(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[shaper]\nbaseline_stroke_pressure = "20.3 psi"\nbaseline_boost = "100 ms"\nboost_end_x_fraction = "5 %"\n'
                    '[model]\nx_free = "0.6 mm"\nk1_fill = "1.76e-10 m3/(s*Pa)"\n'
-                   '[detector]\nlag = "-11 ms"\n')  # the t34 lag is a calibrated offset: it may be a lead
+                   '[detector]\nlag = "-11 ms"\nonset_lag = "-2 ms"\nonset_threshold = 5\ndriveline_observer = true\n')
+    # the lags are calibrated offsets: they may be leads
     r = subprocess.run([CTL, "--config", str(cfg), "--can", "socketcand://127.0.0.1:1/vcan0"], capture_output=True,
                        text=True, timeout=30)
     # Past the config: it fails only on the (absent) bus.
@@ -87,6 +88,7 @@ def test_controller_config_takes_units(tmp_path):
     ("[model]\narea = true\n", "model.area must be a number (SI) or a \"value unit\" string"),
     ("[shaper]\nboost_end_x_fraction = \"120 %\"\n", "shaper.boost_end_x_fraction must be a fraction from 0 to 1"),
     ("[shaper]\nboost_end_x_fraction = \"5 ms\"\n", "'ms' is a time (s), but shaper.boost_end_x_fraction is a fraction"),
+    ("[detector]\ndriveline_observer = 1\n", "detector.driveline_observer must be true or false"),
 ])
 def test_bad_controller_config_is_refused(tmp_path, text, message):
     cfg = tmp_path / "c.toml"

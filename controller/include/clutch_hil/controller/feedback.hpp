@@ -3,6 +3,11 @@
 // and the detection of t23 (torque capacity gained) and t34 (piston fully stroked) from
 // it, robust to the observer's noise and lag.
 //
+// By default the fill and torque phase take the clutch torque from the driveline observer
+// (driveline_observer.hpp, which models what is frozen below) and t23 from the onset test
+// (onset_glr.hpp); the balance and the hinge here remain for the inertia phase, for t34,
+// and as the configurable fallback (detector.driveline_observer = false).
+//
 // Torque phase (off-going clutch still holding, turbine tied to the output in 1st):
 //   T_os = r1 (T_t - J_t a_t) - (r1 - r2) T_onc - J_o a_o
 //   =>  T_onc = (r1 (T_t - J_t a_t) - J_o a_o - T_os) / (r1 - r2)
@@ -32,11 +37,15 @@
 namespace clutch_hil::controller {
 
 struct DrivelineCalibration {
-  double ratio_1 = 4.0, ratio_2 = 2.3;
-  double turbine_inertia_kgm2 = 0.06, output_inertia_kgm2 = 0.05;
+  double ratio_1 = 4.0, ratio_2 = 2.3, final_drive = 3.2;
+  double engine_inertia_kgm2 = 0.20, turbine_inertia_kgm2 = 0.06, output_inertia_kgm2 = 0.05;
+  double shaft_stiffness_nmprad = 1200.0;  // lumped output shaft to the wheels, at the output
+  double shaft_damping_nmsprad = 12.0;
+  double vehicle_inertia_kgm2 = 185.0;     // vehicle mass times the wheel radius squared, at the wheels
   double tc_stall_torque_ratio = 2.0, tc_coupling_sr = 0.88;
   double tc_capacity_nms2 = 3.6e-3;
-  // Rise of the turbine torque per N m of on-coming clutch drag in the torque phase (the
+  // Without the driveline observer (driveline_observer.hpp), which models it: the rise of
+  // the turbine torque per N m of on-coming clutch drag in the torque phase (the
   // converter answering the turbine's slip against the engine); calibrated. It is not
   // quasi-static: T_t rises ~0.2 N m per N m at first and relaxes as the engine slows, so
   // its value depends on how long the drag has acted: 0.12 over a 0.3 s crawling fill,
@@ -45,6 +54,7 @@ struct DrivelineCalibration {
 };
 
 double converter_torque_ratio(const DrivelineCalibration& c, double speed_ratio);
+double pump_torque_nm(const DrivelineCalibration& c, double engine_radps, double turbine_radps);
 double turbine_torque_nm(const DrivelineCalibration& c, double engine_radps, double turbine_radps);
 double onc_torque_torque_phase_nm(const DrivelineCalibration& c, double turbine_torque_nm, double turbine_accel,
                                   double output_accel, double output_shaft_torque_nm);
@@ -55,9 +65,13 @@ struct DetectorParams {
   double z = 6.0;              // t23: significance of the hinge against a constant
   // t34: the observer chain's lag less the estimate's lead in the inertia phase (the
   // off-going clutch vents slower than its modelled decay, so its residual torque reads as
-  // on-coming torque and the ceiling is crossed early); calibrated on the rig. Net < 0.
-  double lag_s = -0.011;
-  // t23: the hinge sits late on the start of Region 3 (its first N m are under the noise,
+  // on-coming torque and the ceiling is crossed early); calibrated on the rig. Net < 0:
+  // 26 ms with the off-going torque at the hand-over from the driveline observer (it sees
+  // the converter's answer, so it takes less off than the quasi-static guess, which
+  // needed 11 ms).
+  double lag_s = -0.026;
+  // t23 by the hinge (without the driveline observer, or where the onset test ended
+  // without an onset): the hinge sits late on the start of Region 3 (its first N m are under the noise,
   // and the output shaft answers the clutch's drag through the converter and the shaft),
   // by this much on the nominal plant with the default boost end and torque phase
   // (calibrated on the rig against a pressure transducer, as the t34 lag). It depends on
@@ -65,6 +79,9 @@ struct DetectorParams {
   // ramps: 60 ms after a pressure-domain boost end (a slow crawl), 23 ms with a 150 ms
   // torque phase.
   double t23_lag_s = 0.042;
+  // t23 from the hinge on the torque estimate (false: the caller sets t23_s and the tare,
+  // from the onset test of onset_glr.hpp, and the detector only records samples until then).
+  bool t23_from_hinge = true;
   int average = 5;             // t34: samples averaged before comparing with the ceiling
   double ceiling_margin_nm = 3.0;  // t34: the average must pass the ceiling by this much
   int crossing_fit = 12;       // t34: samples of the line through the crossing

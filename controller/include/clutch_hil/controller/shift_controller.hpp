@@ -11,7 +11,9 @@
 #include <vector>
 
 #include "clutch_hil/controller/closed_loop.hpp"
+#include "clutch_hil/controller/driveline_observer.hpp"
 #include "clutch_hil/controller/estimator.hpp"
+#include "clutch_hil/controller/onset_glr.hpp"
 #include "clutch_hil/controller/feedback.hpp"
 #include "clutch_hil/controller/shaper.hpp"
 
@@ -35,7 +37,7 @@ constexpr uint16_t kShiftTimeout = 1 << 7;
 struct ControllerInputs {
   double t_s = 0;                       // controller time (the plant time in lockstep)
   bool speeds_fresh = false, observer_fresh = false, engine_fresh = false, status_fresh = false;
-  double turbine_radps = 0, output_radps = 0, engine_radps = 0;
+  double turbine_radps = 0, output_radps = 0, engine_radps = 0, wheel_radps = 0;
   double engine_torque_nm = 0, pedal = 0;
   double observer_torque_nm = 0;
   bool observer_valid = false;
@@ -51,10 +53,15 @@ struct ControllerParams {
   ClosedLoopParams loops;
   DetectorParams detector;
   DrivelineCalibration driveline;
+  // Clutch torque through the fill and torque phase from the driveline observer (true) or
+  // from the quasi-static balance of feedback.hpp with frozen inertia and converter terms.
+  bool use_driveline_observer = true;
+  DrivelineObserverParams observer;
+  OnsetGlrParams onset;                 // t23 by the onset test (with the driveline observer)
   ClutchTorqueMap onc_map;
   ClutchTorqueMap ofg_map{0.12, 0.075, 0.009, 1000, 6};
   double line_pa = 1.6e6;
-  double final_drive = 3.2, wheel_radius_m = 0.33;
+  double wheel_radius_m = 0.33;
   double shift_speed_base_mps = 4.8;    // schedule: upshift above base + slope * pedal
   double shift_speed_per_pedal_mps = 4.0;
   double max_shift_s = 1.5;             // a shift not locked by then is abandoned
@@ -88,6 +95,9 @@ struct ControllerState {
   EstimatorState est;
   ShaperState shaper;
   DetectorState detector;
+  DrivelineObserverState driveline;     // runs while 1st gear holds (idle, fill, torque phase)
+  DrivelineObserverState zero_torque;   // the same with the clutch's torque held at zero (fill)
+  OnsetGlrState onset;                  // t23 from zero_torque's innovations
   Pi torque_pi, ratio_pi;
   Theta1 theta1;
   std::vector<double> p_s_samples;

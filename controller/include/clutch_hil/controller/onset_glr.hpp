@@ -1,0 +1,66 @@
+// Torque onset (t23) by a generalized likelihood ratio test on the innovations of the
+// driveline observer with the on-coming clutch's torque held at zero (Willsky & Jones,
+// "A generalized likelihood ratio approach to the detection and estimation of jumps in
+// linear systems", IEEE TAC 1976).
+//
+// Hypothesis H0: the clutch carries nothing, so the zero-torque observer's innovations
+// nu_i are white with covariance S. H1(tau, a, b): from tau on the clutch carries
+// a + b (t - tau) (a step and a ramp: the torque at contact rises steeply, then with the
+// pressure, and a ramp alone fitted to such a curve starts it early); through the
+// driveline dynamics and the zero-torque filter's own response that adds
+// a f(t_i - tau) + b g(t_i - tau) to the innovations, where the signatures f and g (one
+// vector per sample) are computed once per shift from the filter's transition matrix and
+// gain. For each candidate onset j, with u_m = (g_m, f_m) and w_i = S^-1 nu_i,
+//   v_j = sum_i u_{i-j}' w_i,   D_j = sum_i u_{i-j}' S^-1 u_{i-j},
+//   (b, a)_j = D_j^-1 v_j,      l_j = v_j' D_j^-1 v_j   (a >= 0, b >= 0, else the better
+//                                                          of the two one-term fits);
+// Why not a hinge fitted to the free observer's torque (feedback.hpp): that estimate is
+// smooth, so its samples are correlated and a hinge test on them finds onsets in the
+// estimate's own wander; the innovations are white, so here the threshold means what it
+// says. And the driveline's lag (the shaft mode, the converter) is in g, not in a
+// calibrated constant.
+//
+// Pure functions of explicit state; the caller owns the zero-torque observer.
+#pragma once
+#include <array>
+#include <vector>
+
+#include "clutch_hil/controller/driveline_observer.hpp"
+
+namespace clutch_hil::controller {
+
+struct OnsetGlrParams {
+  // Samples: the longest onset-to-now span considered (and g's length). The test finds an
+  // onset within ~30 ms; a longer window lets a ramp from far back explain a concave rise.
+  int window = 25;
+  // Threshold on sqrt(l): under H0 each l_j is chi-square with one degree of freedom, and
+  // the largest of ~100 candidates exceeds 3^2 about as often as not.
+  double z = 4.5;
+  double rise_nm = 5.0;  // and the fitted rise b (t_now - tau) is at least this
+  // t23 = onset - lag: the onset comes out late by this on the nine plants (a calibration of
+  // what the model leaves out: the torque's curved start; detection test).
+  double lag_s = 0.006;
+  // Weight of each channel (engine, output, turbine speed, observer torque, wheel speed).
+  std::array<double, DrivelineObserverState::kMeas> channel_weight{1, 1, 1, 1, 1};
+};
+
+struct OnsetGlrState {
+  using Meas = Eigen::Matrix<double, DrivelineObserverState::kMeas, 1>;
+  std::vector<Meas> ramp, step;  // g_m for a unit ramp (1 N m/s), f_m for a unit step (1 N m)
+  std::vector<Eigen::Matrix2d> info;  // sum of u_m' S^-1 u_m over m < n (prefix sums)
+  Eigen::Matrix<double, DrivelineObserverState::kMeas, DrivelineObserverState::kMeas> s_inv;
+  std::vector<double> t_s;       // sample times
+  std::vector<Meas> w;           // S^-1 nu_i
+  double dt_s = 0;
+  bool ready = false;
+  double onset_s = -1, slope_nmps = 0, step_nm = 0, llr = 0;  // best onset so far
+  bool detected = false;
+};
+
+// From the zero-torque observer at the start of the shift (after at least one step).
+OnsetGlrState onset_glr_start(const DrivelineObserverState& zero_torque, const DrivelineCalibration& cal, double dt_s,
+                              const OnsetGlrParams& p);
+// Adds the zero-torque observer's innovation at t; updates the best onset and `detected`.
+void onset_glr_add(OnsetGlrState& s, double t_s, const DrivelineObserverState& zero_torque, const OnsetGlrParams& p);
+
+}  // namespace clutch_hil::controller
