@@ -141,6 +141,7 @@ void detector_add(DetectorState& s, double t, double torque, double ceiling_nm, 
     }
     return;
   }
+  if (!p.t34_from_ceiling) return;
   // From here on the samples are compared with the ceiling with the tare removed.
   s.window.push_back(torque - s.offset_nm);
   while (static_cast<int>(s.window.size()) > std::max(1, p.average)) s.window.pop_front();
@@ -156,6 +157,20 @@ void detector_add(DetectorState& s, double t, double torque, double ceiling_nm, 
     if (fit_line(ts, tared, 0, ts.size(), slope, icept) && slope > 0) t_cross = std::clamp((ceiling_nm - icept) / slope, ts.front(), t);
     s.t34_s = std::max(s.t23_s, t_cross - p.lag_s);
   }
+}
+
+void breakaway_add(BreakawayState& s, double t, double ofg_slip_radps, const BreakawayParams& p) {
+  if (s.t34_s >= 0) return;
+  s.t_s.push_back(t);
+  s.slip_radps.push_back(-ofg_slip_radps);  // the turbine falls behind r1 w_o: rising
+  const HingeFit h = fit_hinge(s.t_s, s.slip_radps);
+  if (!h.ok) return;
+  const double n = static_cast<double>(s.t_s.size());
+  const double noise_var = h.sse / std::max(1.0, n - 3);
+  const double rise = h.slope * (t - h.tau_s);
+  if (s.seen_samples < 0 && rise >= p.rise_radps && h.sse_const - h.sse >= p.z * p.z * noise_var) s.seen_samples = 0;
+  else if (s.seen_samples >= 0) ++s.seen_samples;
+  if (s.seen_samples >= p.settle_samples) s.t34_s = h.tau_s;
 }
 
 }  // namespace clutch_hil::controller

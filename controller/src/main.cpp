@@ -91,9 +91,13 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
     if (!t) throw std::runtime_error(fmt::format("{}: '{}' must be a [section]", path, section.str()));
     for (const auto& [key, value] : *t) {
       const std::string s(section.str()), k(key.str());
-      if ((s == "strategy" && k == "adaptive") || (s == "detector" && k == "driveline_observer")) {
+      bool* flag = s == "strategy" && k == "adaptive"                ? &p.shaper.adaptive
+                   : s == "detector" && k == "driveline_observer"  ? &p.use_driveline_observer
+                   : s == "detector" && k == "t34_from_breakaway" ? &p.t34_from_breakaway
+                                                                   : nullptr;
+      if (flag) {
         if (!value.is_boolean()) throw std::runtime_error(fmt::format("{}: {}.{} must be true or false", path, s, k));
-        (s == "strategy" ? p.shaper.adaptive : p.use_driveline_observer) = *value.value<bool>();
+        *flag = *value.value<bool>();
         continue;
       }
       const Key* found = nullptr;

@@ -43,6 +43,7 @@ bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
 DetectorParams detector_params(const ControllerState& s, const ControllerParams& p) {
   DetectorParams d = p.detector;
   if (s.onset.ready && s.phase < Phase::kInertia) d.t23_from_hinge = false;
+  if (s.breakaway_decides_t34) d.t34_from_ceiling = false;
   return d;
 }
 
@@ -260,6 +261,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.t_inertia_start_s = -1;
         s.ofg_at_handover_nm = 0;
         s.zero_torque = s.driveline;
+        s.breakaway_decides_t34 = false;
         s.onset = s.zero_torque.initialised ? onset_glr_start(s.zero_torque, p.driveline, dt, p.onset) : OnsetGlrState{};
       }
       break;
@@ -298,6 +300,12 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.phase = Phase::kInertia;
         s.phase_start_s = in.t_s;
         s.t_inertia_start_s = in.t_s;
+        s.breakaway = BreakawayState{};
+        // The turbine torque now (the converter has answered the drag: the frozen value is
+        // several N m low), against what the clutch can carry before it reaches the plates.
+        const double tt_handover = s.driveline.initialised ? driveline_turbine_torque_nm(s.driveline, p.driveline) : tt;
+        s.breakaway_decides_t34 = p.t34_from_breakaway && tt_handover >= (1.0 + p.breakaway.ceiling_margin) *
+                                                                              region3_ceiling_nm(p, onc_slip_radps);
         s.w_o_at_inertia = in.output_radps;
         // What the off-going clutch still carries: the turbine torque less the on-coming's.
         const double tt_now = s.driveline.initialised ? driveline_turbine_torque_nm(s.driveline, p.driveline)
@@ -310,6 +318,10 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       // The first samples after the hand-over: the off-going clutch's venting is least known.
       if (in.t_s - s.t_inertia_start_s >= p.ofg_release_s)
         detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), detector_params(s, p));
+      if (s.breakaway_decides_t34 && s.detector.t34_s < 0) {
+        breakaway_add(s.breakaway, in.t_s, in.turbine_radps - d.ratio_1 * in.output_radps, p.breakaway);
+        if (s.breakaway.t34_s >= 0) s.detector.t34_s = std::max(s.detector.t23_s, s.breakaway.t34_s);
+      }
       const double tt = std::max(0.0, s.turbine_torque_ref_nm);
       const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.inertia_phase_s);
       const double sr_target = d.ratio_1 + (d.ratio_2 - d.ratio_1) * frac;

@@ -136,8 +136,8 @@ TEST(ClosedLoop, DrivelineObserverTracksThePlantsClutchTorqueBetterThanTheBalanc
 
 // t23 / t34 from torque against the plant's truth on the 9 plants of section 3.3.3, the
 // calibrated (non-learning) controller. The target is p95 within two control
-// periods; what is reached is printed, and the test holds it from getting worse.
-// Printed beside it, what the sensors allow: the Cramer-Rao bound on the onset time of
+// periods: t34 (the off-going clutch's breakaway) meets it; for t23 what is reached is
+// printed and held from getting worse, and printed beside it, what the sensors allow: the Cramer-Rao bound on the onset time of
 // each shift's true torque ramp (its slope over the first 20 ms) seen through the
 // driveline and the sensors' noise, from the onset test's own signatures (the
 // information in the 25 samples after the onset, with the ramp's slope unknown and
@@ -238,6 +238,7 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
               q(slopes, 0.5), 1e3 * q(bound_free, 0.5), 1e3 * q(bound_known, 0.5), bound_free.size());
   EXPECT_LT(q(all23, 0.5), 0.008);
   EXPECT_LT(q(all23, 0.95), 0.030);
-  EXPECT_LT(q(all34, 0.5), 0.012);
-  EXPECT_LT(q(all34, 0.95), 0.030);
+  // t34 from the off-going clutch's breakaway: within the two control periods.
+  EXPECT_LT(q(all34, 0.5), 0.003);
+  EXPECT_LT(q(all34, 0.95), 0.004);
 }

@@ -3,6 +3,8 @@
 // and the Region-3 ceiling crossing is interpolated and lag compensated.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 
 #include "clutch_hil/controller/feedback.hpp"
@@ -68,4 +70,41 @@ TEST(Detector, DetectsT23AndTheCeilingCrossingLagCompensated) {
   EXPECT_NEAR(s.t23_s, 0.210, 0.008);
   EXPECT_NEAR(s.offset_nm, 5.0, 1.0);
   EXPECT_NEAR(s.t34_s, 0.400, 0.0075);  // 0.210 + 40/200, lag removed; ~2.5 ms sigma at this noise
+}
+
+// The off-going clutch's breakaway in its slip (turbine speed noise 1.4 rad/s), shaped as
+// on the plant: the slip falls to about -15 rad/s within ~10 ms, where the ratio loop takes
+// it. Its onset is found within a control period or so; a clutch that holds is never taken
+// for one that let go.
+TEST(Breakaway, LocatesTheSlipOnsetOfTheOffGoingClutch) {
+  BreakawayParams p;
+  std::vector<double> errors;
+  for (uint64_t seed = 1; seed <= 40; ++seed) {
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> noise(0.0, 1.4);
+    BreakawayState s;
+    const double onset = 0.0607;
+    for (int i = 0; i < 100 && s.t34_s < 0; ++i) {
+      const double t = i * kDt;
+      const double slip = t > onset ? -15.0 * (1.0 - std::exp(-(t - onset) / 0.006)) : 0.0;
+      breakaway_add(s, t, slip + noise(rng), p);
+    }
+    ASSERT_GE(s.t34_s, 0) << "seed " << seed;
+    errors.push_back(std::abs(s.t34_s - onset));
+  }
+  std::sort(errors.begin(), errors.end());
+  std::printf("breakaway: |onset error| p50 %.2f ms, p90 %.2f ms over 40 noisy slips\n", 1e3 * errors[20], 1e3 * errors[36]);
+  EXPECT_LT(errors[20], 0.0025);
+  EXPECT_LT(errors[36], 0.004);
+}
+
+TEST(Breakaway, AHoldingClutchIsNotTakenForBreakaway) {
+  BreakawayParams p;
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    std::mt19937_64 rng(100 + seed);
+    std::normal_distribution<double> noise(0.0, 1.4);
+    BreakawayState s;
+    for (int i = 0; i < 150; ++i) breakaway_add(s, i * kDt, noise(rng), p);
+    EXPECT_LT(s.t34_s, 0) << "seed " << seed;
+  }
 }

@@ -69,7 +69,8 @@ def test_controller_config_takes_units(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[shaper]\nbaseline_stroke_pressure = "20.3 psi"\nbaseline_boost = "100 ms"\nboost_end_x_fraction = "5 %"\n'
                    '[model]\nx_free = "0.6 mm"\nk1_fill = "1.76e-10 m3/(s*Pa)"\n'
-                   '[detector]\nlag = "-11 ms"\nonset_lag = "-2 ms"\nonset_threshold = 5\ndriveline_observer = true\n')
+                   '[detector]\nlag = "-11 ms"\nonset_lag = "-2 ms"\nonset_threshold = 5\ndriveline_observer = true\n'
+                   't34_from_breakaway = false\n')
     # the lags are calibrated offsets: they may be leads
     r = subprocess.run([CTL, "--config", str(cfg), "--can", "socketcand://127.0.0.1:1/vcan0"], capture_output=True,
                        text=True, timeout=30)

@@ -82,10 +82,39 @@ struct DetectorParams {
   // t23 from the hinge on the torque estimate (false: the caller sets t23_s and the tare,
   // from the onset test of onset_glr.hpp, and the detector only records samples until then).
   bool t23_from_hinge = true;
+  // t34 from the ceiling crossing (false: the caller sets t34_s, from the off-going
+  // clutch's breakaway; see breakaway_add).
+  bool t34_from_ceiling = true;
   int average = 5;             // t34: samples averaged before comparing with the ceiling
   double ceiling_margin_nm = 3.0;  // t34: the average must pass the ceiling by this much
   int crossing_fit = 12;       // t34: samples of the line through the crossing
 };
+
+// t34 by the off-going clutch's breakaway. In Region 3 the on-coming clutch can carry at
+// most its ceiling mu R N K_is x_free; where the turbine torque is above that, the
+// off-going clutch must hold the rest until the piston reaches the plates, and lets go
+// within a millisecond of t34 (0.4-1.1 ms on all nine plants). Its breakaway is the onset
+// of the slip w_t - r1 w_o, hundreds of rad/s^2 steep, from two speed sensors: found by a
+// hinge on the slip, it needs neither the torque estimate nor the calibrated x_free and
+// K_is (which the ceiling does, 10 % off on the x_free +-10 % plants).
+struct BreakawayParams {
+  double rise_radps = 4.0;  // the fitted slip at the current sample
+  double z = 6.0;           // significance of the hinge against a constant
+  // Once found, the hinge is refitted for this many more samples, then t34 is set: at the
+  // first sign the fit has only a couple of samples of the rise to place the corner with,
+  // and later the slip levels off (the ratio loop takes it), which a ramp fits early.
+  int settle_samples = 3;
+  // Used only where the turbine torque exceeds the calibrated ceiling by this fraction
+  // (the ceiling's own tolerance): below it the clutch may take over in Region 3.
+  double ceiling_margin = 0.05;
+};
+struct BreakawayState {
+  std::vector<double> t_s, slip_radps;  // -(w_t - r1 w_o) since the inertia phase began
+  int seen_samples = -1;                // since the onset became significant (-1: not yet)
+  double t34_s = -1;
+};
+// Adds one sample of the off-going clutch's slip (w_t - r1 w_o); sets t34_s once found.
+void breakaway_add(BreakawayState& s, double t_s, double ofg_slip_radps, const BreakawayParams& p);
 
 // Per-shift detector of t23 and t34 from (t, clutch torque estimate) samples.
 struct DetectorState {

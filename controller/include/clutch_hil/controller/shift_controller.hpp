@@ -58,6 +58,8 @@ struct ControllerParams {
   bool use_driveline_observer = true;
   DrivelineObserverParams observer;
   OnsetGlrParams onset;                 // t23 by the onset test (with the driveline observer)
+  BreakawayParams breakaway;            // t34 by the off-going clutch's breakaway
+  bool t34_from_breakaway = true;
   ClutchTorqueMap onc_map;
   ClutchTorqueMap ofg_map{0.12, 0.075, 0.009, 1000, 6};
   double line_pa = 1.6e6;
@@ -98,6 +100,8 @@ struct ControllerState {
   DrivelineObserverState driveline;     // runs while 1st gear holds (idle, fill, torque phase)
   DrivelineObserverState zero_torque;   // the same with the clutch's torque held at zero (fill)
   OnsetGlrState onset;                  // t23 from zero_torque's innovations
+  BreakawayState breakaway;             // t34 from the off-going clutch's slip
+  bool breakaway_decides_t34 = false;   // this shift: the turbine torque is above the ceiling
   Pi torque_pi, ratio_pi;
   Theta1 theta1;
   std::vector<double> p_s_samples;
