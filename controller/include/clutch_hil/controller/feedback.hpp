@@ -5,8 +5,10 @@
 //
 // By default the fill and torque phase take the clutch torque from the driveline observer
 // (driveline_observer.hpp, which models what is frozen below) and t23 from the onset test
-// (onset_glr.hpp); the balance and the hinge here remain for the inertia phase, for t34,
-// and as the configurable fallback (detector.driveline_observer = false).
+// (onset_glr.hpp); t34 from the off-going clutch's breakaway (breakaway_add, below) where
+// the turbine torque is above the Region-3 ceiling. The balance, the hinge and the ceiling
+// crossing here remain for the inertia phase's torque, for low-torque shifts, and as the
+// configurable fallbacks (detector.driveline_observer, detector.t34_from_breakaway).
 //
 // Torque phase (off-going clutch still holding, turbine tied to the output in 1st):
 //   T_os = r1 (T_t - J_t a_t) - (r1 - r2) T_onc - J_o a_o
