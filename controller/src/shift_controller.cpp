@@ -300,17 +300,17 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.phase = Phase::kInertia;
         s.phase_start_s = in.t_s;
         s.t_inertia_start_s = in.t_s;
-        s.breakaway = BreakawayState{};
-        // The turbine torque now (the converter has answered the drag: the frozen value is
-        // several N m low), against what the clutch can carry before it reaches the plates.
-        const double tt_handover = s.driveline.initialised ? driveline_turbine_torque_nm(s.driveline, p.driveline) : tt;
-        s.breakaway_decides_t34 = p.t34_from_breakaway && tt_handover >= (1.0 + p.breakaway.ceiling_margin) *
-                                                                              region3_ceiling_nm(p, onc_slip_radps);
         s.w_o_at_inertia = in.output_radps;
-        // What the off-going clutch still carries: the turbine torque less the on-coming's.
+        // The turbine torque now: the converter has answered the drag, so the frozen value
+        // is several N m low. The off-going clutch still carries it less the on-coming's.
         const double tt_now = s.driveline.initialised ? driveline_turbine_torque_nm(s.driveline, p.driveline)
                                                        : tt + d.converter_feedback * std::max(0.0, s.onc_torque_est_nm);
         s.ofg_at_handover_nm = std::max(0.0, tt_now - std::max(0.0, s.onc_torque_est_nm));
+        // Above what the on-coming clutch can carry before the plates, the off-going one
+        // must hold until t34: its breakaway then marks t34.
+        s.breakaway = BreakawayState{};
+        s.breakaway_decides_t34 =
+            p.t34_from_breakaway && tt_now >= (1.0 + p.breakaway.ceiling_margin) * region3_ceiling_nm(p, onc_slip_radps);
       }
       break;
     }
