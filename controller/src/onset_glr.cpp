@@ -15,11 +15,6 @@ OnsetGlrState onset_glr_start(const DrivelineObserverState& h0, const DrivelineC
   OnsetGlrState s;
   s.dt_s = dt_s;
   s.s_inv = h0.innovation_cov.inverse();
-  {
-    Eigen::Matrix<double, S::kMeas, 1> d;
-    for (int i = 0; i < S::kMeas; ++i) d(i) = p.channel_weight[static_cast<size_t>(i)];
-    s.s_inv = d.asDiagonal() * s.s_inv * d.asDiagonal();
-  }
   const auto h = driveline_measurement_matrix(cal);
   const int n = std::max(2, p.window);
   // The zero-torque filter's response to a unit ramp and a unit step of clutch torque: the

@@ -186,7 +186,7 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
         cur.t23_s = ps.current_shift().t23_s;
         cur.t_s.push_back(in.t_s);
         cur.truth_nm.push_back(ps.truth().onc.torque_nm);
-        if (cs.onset.info.size() > 25) cur.info = cs.onset.info[25];
+        if (!cs.onset.info.empty()) cur.info = cs.onset.info.back();  // over the test's window
       }
       if (cs.summary_ready) {
         if (!cs.current.aborted && cur.t_s.size() >= 5) traces.push_back(cur);

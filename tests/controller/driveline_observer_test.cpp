@@ -22,7 +22,7 @@ constexpr double kDt = 0.002;
 struct Driveline {
   double w_e = 240, w_o = 57, theta = 0, w_w = 57 / 3.2, obs = 0;
   double engine_torque_nm = 140, road_nm = 0;
-  void settle(const DrivelineCalibration& c, double tau_obs) {
+  void settle(const DrivelineCalibration& c) {
     // Road load and twist for a steady drive at these speeds (pump = engine torque).
     for (int i = 0; i < 60; ++i) {
       const double tp = pump_torque_nm(c, w_e, c.ratio_1 * w_o);
@@ -32,7 +32,6 @@ struct Driveline {
     theta = c.ratio_1 * tt / c.shaft_stiffness_nmprad;
     road_nm = c.final_drive * c.ratio_1 * tt;
     obs = c.shaft_stiffness_nmprad * theta;
-    (void)tau_obs;
   }
   void advance(const DrivelineCalibration& c, double tau_obs, double clutch_nm, double dt) {
     const int n = 40;
@@ -59,7 +58,7 @@ struct Rig {
   Driveline d;
   std::mt19937_64 rng;
   std::normal_distribution<double> unit{0.0, 1.0};
-  explicit Rig(uint64_t seed) : rng(seed) { d.settle(cal, p.observer_tau_s); }
+  explicit Rig(uint64_t seed) : rng(seed) { d.settle(cal); }
   // Noise as the rig's sensors have it (the engine's at the per-frame level).
   DrivelineObserverInputs measure() {
     return {d.w_e + 1.4 * unit(rng), d.w_o + 0.10 * unit(rng), cal.ratio_1 * d.w_o + 1.3 * unit(rng),
@@ -135,6 +134,14 @@ DrivelineObserverState settled_zero_torque_observer(const DrivelineCalibration& 
   }
   return s;
 }
+
+// White innovations with the filter's covariance S (L L' = S).
+Eigen::Matrix<double, 5, 1> white_innovation(const Eigen::LLT<Eigen::Matrix<double, 5, 5>>& chol, std::mt19937_64& rng,
+                                             std::normal_distribution<double>& unit) {
+  Eigen::Matrix<double, 5, 1> n;
+  for (int k = 0; k < 5; ++k) n(k) = unit(rng);
+  return chol.matrixL() * n;
+}
 }  // namespace
 
 // The onset of a ramp is located as well as the driveline lets it be: a steep one within a
@@ -155,9 +162,7 @@ TEST(OnsetGlr, LocatesARampOnsetInWhiteInnovationsTheSteeperTheBetter) {
       // The ramp's first effect is at sample 40 (so it starts at sample 39).
       const double t0 = 100.0, onset = t0 + 39 * kDt;
       for (int i = 0; i < 120 && !g.detected; ++i) {
-        Eigen::Matrix<double, 5, 1> n;
-        for (int k = 0; k < 5; ++k) n(k) = unit(rng);
-        h0.innovation = chol.matrixL() * n;
+        h0.innovation = white_innovation(chol, rng, unit);
         if (i >= 40) h0.innovation += slope_nmps * g.ramp[static_cast<size_t>(i - 40)];
         onset_glr_add(g, t0 + i * kDt, h0, p);
       }
@@ -188,9 +193,7 @@ TEST(OnsetGlr, NoiseAloneRarelyPassesTheThreshold) {
     std::normal_distribution<double> unit(0.0, 1.0);
     OnsetGlrState g = onset_glr_start(h0, cal, kDt, p);
     for (int i = 0; i < 75; ++i) {  // a fill's 150 ms
-      Eigen::Matrix<double, 5, 1> n;
-      for (int k = 0; k < 5; ++k) n(k) = unit(rng);
-      h0.innovation = chol.matrixL() * n;
+      h0.innovation = white_innovation(chol, rng, unit);
       onset_glr_add(g, i * kDt, h0, p);
     }
     alarms += g.detected ? 1 : 0;

@@ -14,15 +14,16 @@
 // States (SI):  w_e engine, w_o output (turbine = r1 w_o), theta shaft twist at the
 // output, T_c clutch torque and its rate (an integrated random walk: a ramp is tracked
 // without lag), b_e engine-ECU torque bias, o observer output (the observer's own lag),
-// b_o observer offset.
+// b_o observer offset, w_w wheel speed, T_r road load (a random walk).
 //   J_e  w_e'   = T_ecu - b_e - T_p(w_e, r1 w_o)
-//   J_eq w_o'   = r1 T_t(w_e, r1 w_o) - (r1 - r2) T_c - k theta - c (w_o - fd w_w),
-//                 J_eq = J_o + r1^2 J_t
-//   theta'      = w_o - fd w_w
+//   J_eq w_o'   = r1 T_t(w_e, r1 w_o) - (r1 - r2) T_c - T_s,   J_eq = J_o + r1^2 J_t
+//   T_s         = k theta + c (w_o - fd w_w),   theta' = w_o - fd w_w
+//   J_v  w_w'   = fd T_s - T_r
 //   tau_o o'    = k theta - o
-// Measurements: engine, output and turbine speeds, the observer's shaft torque (o + b_o).
-// Inputs: the engine ECU's torque and the wheel speed. T_p and T_t are the converter's
-// calibrated maps (feedback.hpp), linearised by central differences each tick.
+// Measurements: engine, output, turbine and wheel speeds, the observer's shaft torque
+// (o + b_o). Input: the engine ECU's torque. T_p and T_t are the converter's calibrated
+// maps (feedback.hpp), linearised by central differences each tick. The wheel is a state,
+// not an input: its edge-timed speed, integrated into the twist, drifted by N m.
 //
 // A pure function of (state, inputs, calibration, dt): no clock, no globals.
 #pragma once
@@ -55,7 +56,7 @@ struct DrivelineObserverParams {
 struct DrivelineObserverState {
   static constexpr int kN = 10;
   enum Index { kWe = 0, kWo, kTheta, kTc, kTcRate, kBe, kObs, kBo, kWw, kRoad };
-  static constexpr int kMeas = 5;  // engine, output, turbine, wheel speeds; observer torque
+  static constexpr int kMeas = 5;  // engine, output, turbine speed, observer torque, wheel speed
   Eigen::Matrix<double, kN, 1> x = Eigen::Matrix<double, kN, 1>::Zero();
   Eigen::Matrix<double, kN, kN> P = Eigen::Matrix<double, kN, kN>::Zero();
   // Of the last step, for the onset test (onset_glr.hpp): the innovation y - h(x-) and its

@@ -73,8 +73,9 @@ struct DetectorParams {
   // needed 11 ms).
   double lag_s = -0.026;
   // t23 by the hinge (without the driveline observer, or where the onset test ended
-  // without an onset): the hinge sits late on the start of Region 3 (its first N m are under the noise,
-  // and the output shaft answers the clutch's drag through the converter and the shaft),
+  // without an onset): the hinge sits late on the start of Region 3 (its first N m are
+  // under the noise, and the output shaft answers the clutch's drag through the converter
+  // and the shaft),
   // by this much on the nominal plant with the default boost end and torque phase
   // (calibrated on the rig against a pressure transducer, as the t34 lag). It depends on
   // how the piston meets the isolation spring and on how steeply the torque phase then

@@ -14,6 +14,9 @@
 //   v_j = sum_i u_{i-j}' w_i,   D_j = sum_i u_{i-j}' S^-1 u_{i-j},
 //   (b, a)_j = D_j^-1 v_j,      l_j = v_j' D_j^-1 v_j   (a >= 0, b >= 0, else the better
 //                                                          of the two one-term fits);
+// the onset is the j of the largest l_j (refined between samples by a parabola), and t23
+// is declared once that l_j passes z^2 and the fitted rise is large.
+//
 // Why not a hinge fitted to the free observer's torque (feedback.hpp): that estimate is
 // smooth, so its samples are correlated and a hinge test on them finds onsets in the
 // estimate's own wander; the innovations are white, so here the threshold means what it
@@ -22,7 +25,6 @@
 //
 // Pure functions of explicit state; the caller owns the zero-torque observer.
 #pragma once
-#include <array>
 #include <vector>
 
 #include "clutch_hil/controller/driveline_observer.hpp"
@@ -33,15 +35,14 @@ struct OnsetGlrParams {
   // Samples: the longest onset-to-now span considered (and g's length). The test finds an
   // onset within ~30 ms; a longer window lets a ramp from far back explain a concave rise.
   int window = 25;
-  // Threshold on sqrt(l): under H0 each l_j is chi-square with one degree of freedom, and
-  // the largest of ~100 candidates exceeds 3^2 about as often as not.
+  // Threshold on sqrt(l): under H0 each l_j is chi-square with up to two degrees of freedom
+  // (step and ramp), and the largest over a fill's samples and 25 candidates is the noise
+  // level to clear: at 4.5 white noise passed once in 200 fills (OnsetGlr test).
   double z = 4.5;
   double rise_nm = 5.0;  // and the fitted rise b (t_now - tau) is at least this
   // t23 = onset - lag: the onset comes out late by this on the nine plants (a calibration of
   // what the model leaves out: the torque's curved start; detection test).
   double lag_s = 0.006;
-  // Weight of each channel (engine, output, turbine speed, observer torque, wheel speed).
-  std::array<double, DrivelineObserverState::kMeas> channel_weight{1, 1, 1, 1, 1};
 };
 
 struct OnsetGlrState {
