@@ -1,13 +1,17 @@
 """The real plant_rt and controller binaries on a real vcan0 (label vcan: in the VM where
-the host kernel has no CAN), recorded with candump, in lockstep (the VM emulates its CPU,
-too slow and irregular for a 2 ms real-time plant: 40 % late ticks were measured there;
-real time over the host's hub is tests/test_hil_realtime.py):
+the host kernel has no CAN), recorded with candump:
 
-- several shifts from a far-off theta0: the controller learns (the errors shrink) and
-  neither process rejects a frame;
+- several shifts from a far-off theta0, in lockstep and in real time: the controller
+  learns (the errors shrink) and neither process rejects a frame. Real time runs only on
+  a host whose own kernel has vcan: the VM emulates its CPU (TCG; KVM hangs on these
+  machines) and cannot keep a 2 ms period (measured 2026-12-16 with both processes in it:
+  40-54 % late ticks, wake-up jitter p99 150-360 ms, controller compute max 20-40 ms, every
+  shift aborted on stale speeds). Real time on the host is also covered over the hub
+  (tests/test_hil_hub.py);
 - the candump log replayed with canplayer into a fresh controller in listen-only mode
   reproduces the live controller's estimator trace, state for state.
 """
+import os
 import pathlib
 import re
 import subprocess
@@ -15,6 +19,7 @@ import sys
 import time
 
 import lcm
+import pytest
 
 from clutch_hil import estimator_state_t, shift_summary_t
 
@@ -84,8 +89,8 @@ def estimator_trace(lcmlog):
     return [estimator_state_t.decode(e.data) for e in lcm.EventLog(str(lcmlog), "r") if e.channel == "ESTIMATOR_STATE"]
 
 
-def test_lockstep_on_vcan_the_controller_learns(tmp_path):
-    ctl, perr, _, lcmlog = run_on_vcan(tmp_path, "lockstep", 5, controller_config(tmp_path, 0.5, 2.0), "lockstep")
+def assert_learns_without_rejections(tmp_path, mode):
+    ctl, perr, _, lcmlog = run_on_vcan(tmp_path, mode, 5, controller_config(tmp_path, 0.5, 2.0), mode)
     assert "rejected 0" in ctl.stderr and "rejected 0" in perr
     sums = [shift_summary_t.decode(e.data) for e in lcm.EventLog(str(lcmlog), "r") if e.channel == "SHIFT_SUMMARY"]
     assert len(sums) == 5 and not any(s.aborted for s in sums), ctl.stdout
@@ -94,6 +99,18 @@ def test_lockstep_on_vcan_the_controller_learns(tmp_path):
     print(f"|e_t23| + |e_t34|: first shift {first * 1e3:.0f} ms, best of the last two {last * 1e3:.0f} ms")
     assert first > 0.040  # the far-off theta0 is visible
     assert last < 0.6 * first
+    return perr
+
+
+def test_lockstep_on_vcan_the_controller_learns(tmp_path):
+    assert_learns_without_rejections(tmp_path, "lockstep")
+
+
+@pytest.mark.skipif(os.environ.get("IN_CLUTCH_VM") == "1",
+                    reason="the emulated VM cannot keep a 2 ms real-time period (see the module's docstring)")
+def test_realtime_on_vcan_the_controller_learns(tmp_path):
+    perr = assert_learns_without_rejections(tmp_path, "realtime")
+    assert "mode realtime" in perr
 
 
 def test_a_replay_with_canplayer_reproduces_the_estimator_trace(tmp_path):
