@@ -64,12 +64,7 @@ std::function<void(const ShiftRecord&, controller::ControllerState&, controller:
     cs.theta1 = controller::learn_stroke_pressure(cs.theta1, cs.p_s_samples, cs.shaper, cp.shaper);
     if (!adapt_theta0 || rec.summary.aborted || rec.summary.t23_s < 0 || rec.summary.t34_s < 0) return;
     if (!*state) *state = controller::initial_adapter_state(cp.model);
-    controller::ShiftEvidence ev;
-    ev.e = Eigen::Vector2d(rec.e_t23_s, rec.e_t34_s);
-    ev.cmd_pa = rec.summary.onc_cmd_pa;
-    ev.dt_s = cp.dt_s;
-    ev.r4_pressure_pa = rec.summary.r4_pressure_pa;
-    ev.r4_torque_nm = rec.summary.r4_torque_nm;
+    const controller::ShiftEvidence ev = controller::shift_evidence(rec.summary, cp.dt_s);
     **state = controller::adapter_update(**state, ev, cp.model, params);
     if (log) log->push_back(**state);
   };

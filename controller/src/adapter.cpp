@@ -52,32 +52,6 @@ Eigen::Matrix<double, 2, 3> finite_difference_jacobian(const std::vector<double>
   return j;
 }
 
-F0Fit identify_f0(const std::vector<double>& p, const std::vector<double>& t, double area, int lag, int min_samples) {
-  F0Fit f;
-  const int n = static_cast<int>(std::min(p.size(), t.size())) - lag;
-  if (n < min_samples) return f;
-  double sp = 0, st = 0, spp = 0, spt = 0, stt = 0;
-  for (int i = 0; i < n; ++i) {
-    const double x = p[static_cast<size_t>(i)], y = t[static_cast<size_t>(i + lag)];
-    sp += x;
-    st += y;
-    spp += x * x;
-    spt += x * y;
-    stt += y * y;
-  }
-  const double dn = n;
-  const double sxx = spp - sp * sp / dn, sxy = spt - sp * st / dn, syy = stt - st * st / dn;
-  if (sxx <= 0 || syy <= 0) return f;
-  const double slope = sxy / sxx;
-  const double icept = (st - slope * sp) / dn;
-  f.r2 = sxy * sxy / (sxx * syy);
-  f.samples = n;
-  if (slope <= 0) return f;
-  f.f0_n = -icept * area / slope;
-  f.ok = f.f0_n > 0;
-  return f;
-}
-
 AdapterParams noise_robust(AdapterParams p) {
   p.gain_decay = 3;
   p.stall_updates = 1 << 30;
@@ -121,14 +95,11 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
   a.has_prev = true;
   // F0 from the inertia phase, once it can be trusted, then held (it applies from the
   // next shift on, after the Jacobian has been updated with the step actually taken).
-  if (p.identify_f0) {
-    const F0Fit f = identify_f0(ev.r4_pressure_pa, ev.r4_torque_nm, m.area_m2, p.f0_lag_samples, p.f0_min_samples);
-    if (f.ok && f.r2 >= p.f0_min_r2) {
-      const double u_f0 = std::clamp(f.f0_n / a.calibration[2], p.lo[2], p.hi[2]);
-      // Average with what was identified before: each shift is one noisy estimate.
-      a.u[2] = a.f0_identified ? 0.7 * a.u[2] + 0.3 * u_f0 : u_f0;
-      a.f0_identified = true;
-    }
+  if (p.identify_f0 && ev.f0.ok) {
+    const double u_f0 = std::clamp(ev.f0.f0_n / a.calibration[2], p.lo[2], p.hi[2]);
+    // Average with what was identified before: each shift is one noisy estimate.
+    a.u[2] = a.f0_identified ? (1 - p.f0_weight) * a.u[2] + p.f0_weight * u_f0 : u_f0;
+    a.f0_identified = true;
   }
 
   if (err > p.converged_s) {

@@ -309,13 +309,7 @@ int main(int argc, char** argv) {
         ++version;
         // theta0 every n shifts, from shifts where both times were detected.
         if (!no_adapt && params.shaper.adaptive && !m.aborted && m.t23_s >= 0 && m.t34_s >= 0 && m.t23_hat_s >= 0 && m.t34_hat_s >= 0) {
-          ctl::ShiftEvidence ev;
-          ev.e = Eigen::Vector2d(m.t23_hat_s - m.t23_s, m.t34_hat_s - m.t34_s);
-          ev.cmd_pa = m.onc_cmd_pa;
-          ev.dt_s = params.dt_s;
-          ev.oil_temp_c = in.oil_temp_c;
-          ev.r4_pressure_pa = m.r4_pressure_pa;
-          ev.r4_torque_nm = m.r4_torque_nm;
+          const ctl::ShiftEvidence ev = ctl::shift_evidence(m, params.dt_s);
           const ctl::AdapterState before = adapter;
           adapter = ctl::adapter_update(adapter, ev, params.model, adapt);
           if (lcm && adapter.updates != before.updates) {

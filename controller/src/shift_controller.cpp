@@ -47,8 +47,16 @@ DetectorParams detector_params(const ControllerState& s, const ControllerParams&
   return d;
 }
 
-void finish(ControllerState& s, const ControllerInputs& in, bool aborted, const std::string& why) {
+void finish(ControllerState& s, const ControllerInputs& in, bool aborted, const std::string& why, const ControllerParams& p) {
   ShiftSummary& m = s.current;
+  if (aborted) {
+    m.f0_fit.why = "shift aborted";
+  } else if (s.detector.t34_s < 0) {
+    m.f0_fit.why = "no t34 detected";
+  } else {
+    m.f0_fit = identify_f0(s.inertia, p.driveline, p.onc_map, p.f0_ident);
+  }
+  s.inertia.clear();
   m.aborted = aborted;
   m.abort_reason = why;
   m.t23_hat_s = s.est.t23_s < 0 ? -1 : s.est.t23_s - m.start_s;
@@ -93,7 +101,7 @@ void abort_on_bad_input(ControllerState& s, const ControllerInputs& in, uint16_t
     why = "shift did not lock up in time";
     s.faults |= fault::kShiftTimeout;
   }
-  if (!why.empty()) finish(s, in, true, why);
+  if (!why.empty()) finish(s, in, true, why, p);
 }
 
 ControllerOutputs outputs_of(const ControllerState& s) {
@@ -145,7 +153,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
 
   // The bench resets the vehicle to 1st between shifts: start over.
   if (in.sequence_reset) {
-    if (shifting(s.phase)) finish(s, in, true, "bench reset during the shift");
+    if (shifting(s.phase)) finish(s, in, true, "bench reset during the shift", p);
     s.phase = Phase::kIdle;
     s.est = initial_estimator_state(p.model, in.t_s);
     s.armed = true;
@@ -249,7 +257,9 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.ratio_pi = Pi{};
         s.est = initial_estimator_state(p.model, in.t_s);
         s.current = ShiftSummary{};
+        s.inertia.clear();
         s.current.index = s.shift_index++;
+        s.current.oil_temp_c = in.oil_temp_c;
         s.current.start_s = in.t_s;
         s.pre_shift_torque_nm = in.observer_torque_nm;
 
@@ -306,6 +316,9 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         const double tt_now = s.driveline.initialised ? driveline_turbine_torque_nm(s.driveline, p.driveline)
                                                        : tt + d.converter_feedback * std::max(0.0, s.onc_torque_est_nm);
         s.ofg_at_handover_nm = std::max(0.0, tt_now - std::max(0.0, s.onc_torque_est_nm));
+        // The road load for F0's momentum sum: the observer's, now (it stops with 1st gear).
+        s.inertia.road_load_known = s.driveline.initialised;
+        if (s.driveline.initialised) s.inertia.road_load_nm = s.driveline.x(DrivelineObserverState::kRoad);
         // Above what the on-coming clutch can carry before the plates, the off-going one
         // must hold until t34: its breakaway then marks t34.
         s.breakaway = BreakawayState{};
@@ -331,11 +344,15 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);
       s.onc_cmd_pa = std::clamp(ff + fb, 0.0, p.line_pa);
       s.ofg_cmd_pa = 0;
-      // Region-4 samples for F0: the model pressure (lag-aligned below) and clutch torque.
-      // The torque is put on the map's zero-slip friction so that it is linear in pressure.
-      if (s.est.region == 4) {
-        s.current.r4_pressure_pa.push_back(s.est.p_pa);
-        s.current.r4_torque_nm.push_back(s.onc_torque_est_nm * p.onc_map.mu / p.onc_map.mu_at(onc_slip_radps));
+      // Samples for F0 once the clutch is at the plates and the off-going one has vented.
+      if (s.detector.t34_s >= 0 && s.est.region == 4 && in.speeds_fresh &&
+          in.t_s >= std::max(s.t_inertia_start_s, s.detector.t34_s) + p.f0_ident.settle_s) {
+        InertiaPhaseSamples& w = s.inertia;
+        w.t_s.push_back(in.t_s);
+        w.output_radps.push_back(in.output_radps);
+        w.wheel_radps.push_back(in.wheel_radps);
+        w.pressure_pa.push_back(s.est.p_pa);
+        w.mu_ratio.push_back(p.onc_map.mu_at(onc_slip_radps) / p.onc_map.mu);
       }
       if (std::abs(in.turbine_radps - d.ratio_2 * in.output_radps) < p.loops.lock_slip_radps) {
         s.phase = Phase::kLockUp;
@@ -348,7 +365,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       s.lockup_cmd_pa = std::min(p.loops.lock_pa, s.lockup_cmd_pa + p.loops.lock_ramp_paps * dt);
       s.onc_cmd_pa = s.lockup_cmd_pa;
       s.ofg_cmd_pa = 0;
-      if (in.gear_engaged == 2 || in.t_s - s.phase_start_s > 0.3) finish(s, in, false, "");
+      if (in.gear_engaged == 2 || in.t_s - s.phase_start_s > 0.3) finish(s, in, false, "", p);
       break;
     case Phase::kSettle:
       s.onc_cmd_pa = p.loops.lock_pa;
@@ -371,6 +388,16 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     m.clutch_energy_j += std::max(0.0, s.onc_torque_est_nm) * std::max(0.0, slip) * dt;
   }
   return outputs_of(s);
+}
+
+ShiftEvidence shift_evidence(const ShiftSummary& m, double dt_s) {
+  ShiftEvidence ev;
+  ev.e = Eigen::Vector2d(m.t23_hat_s - m.t23_s, m.t34_hat_s - m.t34_s);
+  ev.cmd_pa = m.onc_cmd_pa;
+  ev.dt_s = dt_s;
+  ev.oil_temp_c = m.oil_temp_c;
+  ev.f0 = m.f0_fit;
+  return ev;
 }
 
 }  // namespace clutch_hil::controller

@@ -88,26 +88,6 @@ TEST(Adapter, StaysInsideThePhysicalBounds) {
   }
 }
 
-TEST(Adapter, IdentifiesF0FromRegion4Samples) {
-  // T = mu R N (P A - F0) with the torque lagging the pressure by 12 samples, plus noise.
-  const double mu_rn = 0.12 * 0.075 * 6, area = 0.008, f0 = 980;
-  std::vector<double> p, t;
-  uint32_t seed = 1;
-  auto noise = [&] {
-    seed = seed * 1664525u + 1013904223u;
-    return (static_cast<double>(seed >> 8) / 16777216.0 - 0.5) * 6.0;
-  };
-  for (int i = 0; i < 200; ++i) p.push_back(250e3 + 2e3 * i);
-  for (int i = 0; i < 200; ++i) {
-    const double pl = p[static_cast<size_t>(std::max(0, i - 12))];
-    t.push_back(mu_rn * (pl * area - f0) + noise());
-  }
-  const F0Fit f = identify_f0(p, t, area, 12, 20);
-  ASSERT_TRUE(f.ok);
-  EXPECT_NEAR(f.f0_n, f0, 0.02 * f0);
-  EXPECT_GT(f.r2, 0.99);
-}
-
 // Detected times scatter (~15 ms on the plant). With full steps, a Jacobian re-learned from
 // noisy error changes, stall re-initialisation and a line search judged on noisy times,
 // the adapter chases that noise; the noise-robust settings (the model's finite-difference

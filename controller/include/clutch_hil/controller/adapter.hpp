@@ -7,14 +7,15 @@
 // u is theta0 relative to its calibration (dimensionless), so J is in seconds per unit.
 // J starts from finite differences of the model itself, re-run on the last shift's
 // command history, and is re-initialised the same way when adaptation stalls.
-// Beyond the thesis (which left F0 unidentified): in the inertia phase the clutch is in
-// Region 4, where its torque is linear in pressure, T = mu R N (P A - F0); a line
-// through (P, T) samples gives F0 = -intercept A / slope, and F0 is then held there.
+// Beyond the thesis (which left F0 unidentified): F0 from each shift's inertia phase
+// (f0_identification.hpp), averaged over shifts; once identified, F0 is held out of the
+// bounded least-squares step, which then moves K1 and K2 alone.
 #pragma once
 #include <Eigen/Dense>
 #include <vector>
 
 #include "clutch_hil/controller/estimator.hpp"
+#include "clutch_hil/controller/f0_identification.hpp"
 #include "clutch_hil/controller/jacobian.hpp"
 
 namespace clutch_hil::controller {
@@ -35,10 +36,8 @@ struct AdapterParams {
   // N / (N + k) (a stochastic-approximation gain: theta0 settles where the errors are zero
   // on average); 0 keeps the thesis's full steps. Reset with the Jacobian.
   double gain_decay = 0;
-  bool identify_f0 = false;              // experimental: biased by slip-dependent friction so far
-  double f0_min_r2 = 0.9;                // fit quality needed to trust the F0 line
-  int f0_min_samples = 20;
-  int f0_lag_samples = 12;               // torque-estimate lag behind the model pressure
+  bool identify_f0 = true;
+  double f0_weight = 0.3;                // each shift's F0 joins the average with this weight
 };
 
 struct AdapterState {
@@ -71,20 +70,11 @@ Eigen::Vector2d model_event_times(const std::vector<double>& cmd_pa, double dt, 
 Eigen::Matrix<double, 2, 3> finite_difference_jacobian(const std::vector<double>& cmd_pa, double dt, double oil_temp_c,
                                                        const AdapterState& a, const ClutchModelParams& m, double step);
 
-struct F0Fit {
-  bool ok = false;
-  double f0_n = 0, r2 = 0;
-  int samples = 0;
-};
-// Line through Region-4 (pressure, clutch torque) samples, torque shifted back by lag.
-F0Fit identify_f0(const std::vector<double>& p_pa, const std::vector<double>& torque_nm, double area_m2, int lag_samples,
-                  int min_samples);
-
 struct ShiftEvidence {
   Eigen::Vector2d e;                 // e_t23, e_t34, s
   std::vector<double> cmd_pa;        // the shift's ONC commands at dt
   double dt_s = 0.002, oil_temp_c = 80;
-  std::vector<double> r4_pressure_pa, r4_torque_nm;
+  F0Fit f0;                          // this shift's F0 from its inertia phase
 };
 
 // One shift's evidence; updates theta0 every n shifts. `m` is the controller's model,

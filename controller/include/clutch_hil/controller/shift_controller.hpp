@@ -10,9 +10,11 @@
 #include <string>
 #include <vector>
 
+#include "clutch_hil/controller/adapter.hpp"
 #include "clutch_hil/controller/closed_loop.hpp"
 #include "clutch_hil/controller/driveline_observer.hpp"
 #include "clutch_hil/controller/estimator.hpp"
+#include "clutch_hil/controller/f0_identification.hpp"
 #include "clutch_hil/controller/onset_glr.hpp"
 #include "clutch_hil/controller/feedback.hpp"
 #include "clutch_hil/controller/shaper.hpp"
@@ -73,6 +75,7 @@ struct ControllerParams {
   double turbine_torque_tau_s = 0.200;  // low-pass of the converter-map turbine torque (idle)
   double ofg_release_s = 0.010;         // t34: samples ignored right after the hand-over
   double ofg_vent_tau_s = 0.040;        // off-going clutch venting (torque decay), calibrated
+  F0IdentificationParams f0_ident;
 };
 
 struct ShiftSummary {
@@ -80,13 +83,14 @@ struct ShiftSummary {
   bool aborted = false;
   std::string abort_reason;
   double start_s = 0;
+  double oil_temp_c = 80;               // at the start
   double t23_hat_s = -1, t34_hat_s = -1, t23_s = -1, t34_s = -1;  // model and detected, from start
   double boost_time_s = 0, stroke_pressure_pa = 0, converged_p_s_pa = -1;
   double shift_time_s = -1, fill_delay_s = -1;
   double torque_dip_nm = 0, torque_peak_nm = 0, turbine_flare_radps = 0, clutch_energy_j = 0;
-  // Region-4 samples of the inertia phase (lag-aligned estimated pressure, clutch torque)
-  // for the identification of F0.
-  std::vector<double> r4_pressure_pa, r4_torque_nm;
+  // F0 from this shift's inertia phase (f0_identification.hpp); not ok when it could not be
+  // had (aborted, no t34 detected, too short a window).
+  F0Fit f0_fit;
   // The shift's ONC command history at dt (the adapter re-runs the model on it).
   std::vector<double> onc_cmd_pa;
 };
@@ -101,6 +105,7 @@ struct ControllerState {
   DrivelineObserverState zero_torque;   // the same with the clutch's torque held at zero (fill)
   OnsetGlrState onset;                  // t23 from zero_torque's innovations
   BreakawayState breakaway;             // t34 from the off-going clutch's slip
+  InertiaPhaseSamples inertia;          // for F0 (f0_identification.hpp)
   bool breakaway_decides_t34 = false;   // this shift: the turbine torque is above the ceiling
   Pi torque_pi, ratio_pi;
   Theta1 theta1;
@@ -143,5 +148,9 @@ struct ControllerOutputs {
 
 ControllerState initial_controller_state(const ControllerParams& p, double t_s);
 ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in, const ControllerParams& p);
+
+// What the adapter learns from one completed shift: e = model minus detected times (3.7)-(3.8),
+// the command history, and F0 from the inertia phase.
+ShiftEvidence shift_evidence(const ShiftSummary& m, double dt_s);
 
 }  // namespace clutch_hil::controller
