@@ -65,7 +65,9 @@ std::function<void(const ShiftRecord&, controller::ControllerState&, controller:
     if (!adapt_theta0 || rec.summary.aborted || rec.summary.t23_s < 0 || rec.summary.t34_s < 0) return;
     if (!*state) *state = controller::initial_adapter_state(cp.model);
     const controller::ShiftEvidence ev = controller::shift_evidence(rec.summary, cp.dt_s);
+    const Eigen::Vector3d before = (*state)->u;
     **state = controller::adapter_update(**state, ev, cp.model, params);
+    if ((*state)->u != before && cp.shaper.learn_p_s) cs.theta1 = controller::follow_theta0(cs.theta1, cs.p_s_samples, cp.model);
     if (log) log->push_back(**state);
   };
 }

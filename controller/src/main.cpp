@@ -312,6 +312,8 @@ int main(int argc, char** argv) {
           const ctl::ShiftEvidence ev = ctl::shift_evidence(m, params.dt_s);
           const ctl::AdapterState before = adapter;
           adapter = ctl::adapter_update(adapter, ev, params.model, adapt);
+          if (adapter.u != before.u && params.shaper.learn_p_s)
+            state.theta1 = ctl::follow_theta0(state.theta1, state.p_s_samples, params.model);
           if (lcm && adapter.updates != before.updates) {
             clutch_hil::adaptation_record_t rec{};
             rec.utime = proto::realtime_now_ns() / 1000;

@@ -56,4 +56,11 @@ Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, con
   return n;
 }
 
+Theta1 follow_theta0(const Theta1& th, std::vector<double>& samples, const ClutchModelParams& model) {
+  Theta1 n = th;
+  n.p_s_pa = estimated_stroke_pressure_pa(model);
+  samples.clear();
+  return n;
+}
+
 }  // namespace clutch_hil::controller

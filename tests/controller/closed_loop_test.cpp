@@ -81,11 +81,14 @@ TEST(ClosedLoop, StrokePressureLearnedByUnderStroking) {
   // Section 3.4.2 with theta0 held: P_s is commanded low, raised within the shift while the
   // model piston goes back, and the converged values are averaged over shifts. Target:
   // within 3 % of the plant's true stroke pressure, (F0 - K x_free) / A, in <= 10 shifts.
-  // The reversal is the model's piston's, so this finds the model's stroke pressure: it
-  // matches the plant here because the calibration is the nominal plant's; a plant with
-  // another F0 needs theta0's F0 right first.
+  // The reversal is the model's piston's, so this finds the model's stroke pressure (right
+  // here: the calibration is the nominal plant's; on another F0 it takes theta0's F0, see
+  // F0AndStrokePressureLearnedOnPlantsWithAnotherF0). It needs a stroke stage long enough
+  // to raise P_s out of a reversal (~25 ms): the pressure-domain boost end (its fill
+  // ~0.35 s); the default position-domain end leaves 5-10 ms and never converges.
   harness::ClosedLoopConfig cfg;
   cfg.plant.sequence.repetitions = 10;
+  cfg.controller.shaper.boost_end_x_fraction = 0;
   cfg.after_shift = harness::learning_hook(controller::AdapterParams{}, nullptr, /*adapt_theta0=*/false);
   std::vector<double> learned;
   auto hook = cfg.after_shift;
@@ -96,12 +99,56 @@ TEST(ClosedLoop, StrokePressureLearnedByUnderStroking) {
   const auto r = harness::run_closed_loop(cfg);
   const auto& c = cfg.plant.onc;
   const double truth = (c.f0_n - c.k_return_npm * c.x_free_m) / c.area_m2;
-  for (size_t i = 0; i < learned.size(); ++i)
-    std::printf("shift %zu: learned P_s %.1f kPa (plant %.1f kPa, %+.2f %%)\n", i, learned[i] / 1e3, truth / 1e3,
-                100 * (learned[i] - truth) / truth);
   ASSERT_EQ(learned.size(), 10u);
+  int converged = 0;
+  for (size_t i = 0; i < learned.size(); ++i) {
+    const double conv = r.shifts[i].summary.converged_p_s_pa;
+    converged += conv > 0;
+    std::printf("shift %zu: converged %.1f kPa, learned P_s %.1f kPa (plant %.1f kPa, %+.2f %%)\n", i, conv / 1e3,
+                learned[i] / 1e3, truth / 1e3, 100 * (learned[i] - truth) / truth);
+  }
+  EXPECT_GE(converged, 8);  // the technique ran: raised out of a reversal in most shifts
   EXPECT_LT(std::abs(learned.back() - truth) / truth, 0.03);
   EXPECT_EQ(r.rejected_frames, 0u);
+}
+
+// F0 from the inertia phase's momentum (f0_identification.hpp) on plants whose F0 is not
+// the calibration's: per shift against the plant's, and then what it is for, the stroke
+// pressure learned by under-stroking with theta0 adapting (the model's stroke pressure
+// is (F0 - K x_free) / A, so the under-stroke technique alone would find the
+// calibration's, 10 % off).
+TEST(ClosedLoop, F0AndStrokePressureLearnedOnPlantsWithAnotherF0) {
+  for (double scale : {0.9, 1.1}) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.repetitions = 10;
+    cfg.plant.onc.f0_n *= scale;
+    std::vector<controller::AdapterState> log;
+    std::vector<double> learned;
+    auto hook = harness::learning_hook(controller::AdapterParams{}, &log);
+    cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
+      hook(r, cs, cp);
+      learned.push_back(cs.theta1.p_s_pa);
+    };
+    const auto r = harness::run_closed_loop(cfg);
+    const auto& c = cfg.plant.onc;
+    const double p_s_true = (c.f0_n - c.k_return_npm * c.x_free_m) / c.area_m2;
+    ASSERT_EQ(r.shifts.size(), 10u);
+    double worst_fit = 0;
+    for (size_t i = 0; i < r.shifts.size(); ++i) {
+      const auto& f = r.shifts[i].summary.f0_fit;
+      ASSERT_TRUE(f.ok) << "shift " << i << ": " << f.why;
+      worst_fit = std::max(worst_fit, std::abs(f.f0_n - c.f0_n) / c.f0_n);
+      std::printf("F0 x%.1f shift %zu: F0 fit %.0f N (plant %.0f, %+.1f %%), learned P_s %.1f kPa (plant %.1f, %+.2f %%)\n",
+                  scale, i, f.f0_n, c.f0_n, 100 * (f.f0_n - c.f0_n) / c.f0_n, learned[i] / 1e3, p_s_true / 1e3,
+                  100 * (learned[i] - p_s_true) / p_s_true);
+    }
+    EXPECT_LT(worst_fit, 0.06);
+    ASSERT_FALSE(log.empty());
+    const double f0_model = log.back().u[2] * log.back().calibration[2];
+    EXPECT_LT(std::abs(f0_model - c.f0_n) / c.f0_n, 0.05) << f0_model;
+    EXPECT_LT(std::abs(learned.back() - p_s_true) / p_s_true, 0.03);
+    EXPECT_EQ(r.rejected_frames, 0u);
+  }
 }
 
 // The clutch torque the controller closes its torque phase on, against the plant's truth
