@@ -98,24 +98,32 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
   if (p.identify_f0 && ev.f0.ok) {
     const double u_f0 = std::clamp(ev.f0.f0_n / a.calibration[2], p.lo[2], p.hi[2]);
     // Average with what was identified before: each shift is one noisy estimate.
-    a.u[2] = a.f0_identified ? (1 - p.f0_weight) * a.u[2] + p.f0_weight * u_f0 : u_f0;
+    a.f0_identified_u = a.f0_identified ? (1 - p.f0_weight) * a.f0_identified_u + p.f0_weight * u_f0 : u_f0;
+    if (!a.f0_identified || p.f0_prior_s <= 0) a.u[2] = a.f0_identified_u;
     a.f0_identified = true;
   }
 
   if (err > p.converged_s) {
     // (3.16) with damping rows, within the bounds and the step limit; F0 held once
     // identified.
-    Eigen::MatrixXd A(5, 3);
+    const bool prior = a.f0_identified && p.f0_prior_s > 0;
+    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(prior ? 6 : 5, 3);
     A.topRows(2) = a.jac.j;
-    A.bottomRows(3) = std::sqrt(p.damping) * Eigen::Matrix3d::Identity();
-    Eigen::VectorXd b = Eigen::VectorXd::Zero(5);
+    A.middleRows(2, 3) = std::sqrt(p.damping) * Eigen::Matrix3d::Identity();
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(A.rows());
     b.head(2) = -e;
+    // The identified F0 as a third measurement: a row weighing its relative error against
+    // the timing errors (f0_prior_s seconds per unit).
+    if (prior) {
+      A(5, 2) = p.f0_prior_s;
+      b[5] = -p.f0_prior_s * (a.u[2] - a.f0_identified_u);
+    }
     Eigen::VectorXd lo(3), hi(3);
     for (int i = 0; i < 3; ++i) {
       lo[i] = std::max(p.lo[i] - a.u[i], -p.max_step);
       hi[i] = std::min(p.hi[i] - a.u[i], p.max_step);
     }
-    if (a.f0_identified) lo[2] = hi[2] = 0;
+    if (a.f0_identified && !prior) lo[2] = hi[2] = 0;
     const BvlsResult r = bvls(A, b, lo, hi);
     if (r.status == BvlsStatus::kOptimal) {
       // Safeguard beyond the thesis: the model is cheap, so the step is checked on it. The

@@ -54,6 +54,7 @@ int main(int argc, char** argv) {
   app.add_option("--jacobian", jacobian, "Jacobian learner")->check(CLI::IsMember({"kalman", "rls", "lms"}));
   app.add_option("--damping", adapter.damping, "lambda of the damped step (3.26)")->check(CLI::NonNegativeNumber);
   app.add_option("--max-step", adapter.max_step, "largest theta0 step per update, relative")->check(CLI::PositiveNumber);
+  app.add_option("--f0-prior", adapter.f0_prior_s, "identified F0 as a soft row, s per unit (0: held)")->check(CLI::NonNegativeNumber);
   app.add_flag("!--no-identify-f0", adapter.identify_f0, "F0 left to the bounded least-squares step, as in the thesis (default: from the inertia phase)");
   bool hold_f0 = false, robust = false;
   double boost_end_x = controller::ShaperParams{}.boost_end_x_fraction;

@@ -24,7 +24,11 @@ struct AdapterParams {
   int every_n_shifts = 1;
   Eigen::Vector3d lo{0.25, 0.25, 0.8};   // bounds, relative to the calibration
   Eigen::Vector3d hi{4.0, 4.0, 1.25};
-  double damping = 0.003;                // lambda
+  // With F0 identified and held the timing errors are fitted by K1 and K2 alone, whose
+  // trade-off direction is weak (singular value ~0.01 s per unit): a damping of 3e-3
+  // (chosen while F0 was free) stalled runs a few ms off on x_free -10 % and x_max +10 %
+  // (truth-converged 14 and 19 of 25); 1e-4 converges 25 of 25 against the truth on both.
+  double damping = 1e-4;                 // lambda
   double max_step = 0.5;                 // per update, relative
   double fd_step = 0.05;                 // finite-difference perturbation, relative
   JacobianParams jacobian;
@@ -38,6 +42,9 @@ struct AdapterParams {
   double gain_decay = 0;
   bool identify_f0 = true;
   double f0_weight = 0.3;                // each shift's F0 joins the average with this weight
+  // 0: F0 held at the identified value; > 0: the identified value enters the step as a
+  // third measurement, its relative error weighed at this many seconds per unit.
+  double f0_prior_s = 0;
 };
 
 struct AdapterState {
@@ -48,6 +55,7 @@ struct AdapterState {
   bool has_prev = false;
   bool jacobian_ready = false;
   bool f0_identified = false;
+  double f0_identified_u = 1;            // the identified F0 / calibration (running average)
   JacobianState jac;
   int updates = 0, stalled = 0, resets = 0;
   int gain_origin = 0;                   // update index where the gain schedule restarted
