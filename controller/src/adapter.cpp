@@ -106,7 +106,8 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
   if (err > p.converged_s) {
     // (3.16) with damping rows, within the bounds and the step limit; F0 held once
     // identified.
-    const bool prior = a.f0_identified && p.f0_prior_s > 0;
+    const bool identified = p.identify_f0 && a.f0_identified;
+    const bool prior = identified && p.f0_prior_s > 0;
     Eigen::MatrixXd A = Eigen::MatrixXd::Zero(prior ? 6 : 5, 3);
     A.topRows(2) = a.jac.j;
     A.middleRows(2, 3) = std::sqrt(p.damping) * Eigen::Matrix3d::Identity();
@@ -123,7 +124,7 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
       lo[i] = std::max(p.lo[i] - a.u[i], -p.max_step);
       hi[i] = std::min(p.hi[i] - a.u[i], p.max_step);
     }
-    if (a.f0_identified && !prior) lo[2] = hi[2] = 0;
+    if (identified && !prior) lo[2] = hi[2] = 0;
     const BvlsResult r = bvls(A, b, lo, hi);
     if (r.status == BvlsStatus::kOptimal) {
       // Safeguard beyond the thesis: the model is cheap, so the step is checked on it. The

@@ -131,6 +131,12 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
 
 void apply_learned(const ctl::LearnedState& l, ctl::ControllerParams& p, ctl::ControllerState& s, ctl::AdapterState& a) {
   a.u = Eigen::Vector3d(l.k1 / a.calibration[0], l.k2 / a.calibration[1], l.f0_n / a.calibration[2]);
+  // A stored F0 learned from shifts is where the inertia phase's average stood: the next
+  // shifts' values join it rather than replace it.
+  if (l.shifts > 0) {
+    a.f0_identified = true;
+    a.f0_identified_u = a.u[2];
+  }
   if (l.jacobian.cwiseAbs().maxCoeff() > 0) {
     a.jac.j = l.jacobian;
     a.jac.p[0] = l.covariance[0];
