@@ -150,7 +150,9 @@ def summarise(results: list[dict]) -> dict:
                 v = []
                 for r in runs:
                     shifts = [s for s in r["shifts"] if not s["aborted"] and s[q] is not None]
-                    if shifts:
+                    if shifts and which == "all":
+                        v.extend(s[q] for s in shifts)
+                    elif shifts:
                         v.append((shifts[0] if which == "first" else shifts[-1])[q])
                 vals[q] = median(v)
             return vals
@@ -166,7 +168,9 @@ def summarise(results: list[dict]) -> dict:
             "detection_abs_error_s": {
                 "t23_p50": median(det23), "t23_p95": sorted(det23)[int(0.95 * len(det23))] if det23 else None,
                 "t34_p50": median(det34), "t34_p95": sorted(det34)[int(0.95 * len(det34))] if det34 else None},
-            "quality": {"baseline": quality(p["baseline"], "last"), "adaptive_first": quality(ad, "first"),
+            # The baseline does not learn: every one of its shifts is a sample of it (one
+            # shift's dip alone scatters by +-10 N m: the max over the noisy observer).
+            "quality": {"baseline": quality(p["baseline"], "all"), "adaptive_first": quality(ad, "first"),
                         "adaptive_last": quality(ad, "last")},
             "aborted_shifts": sum(s["aborted"] for r in ad for s in r["shifts"]),
             "rejected_frames": sum(r["rejected_frames"] for r in ad + p["baseline"]),
@@ -204,7 +208,7 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float) -> str
         d = p["detection_abs_error_s"]
         lines.append(f"| {name} | {fmt(d['t23_p50'], 1e3)} ms | {fmt(d['t23_p95'], 1e3)} ms | "
                      f"{fmt(d['t34_p50'], 1e3)} ms | {fmt(d['t34_p95'], 1e3)} ms |")
-    lines += ["", "## Shift quality: calibrated baseline, first and last adaptive shift (medians)", "",
+    lines += ["", "## Shift quality: calibrated baseline (all its shifts), first and last adaptive shift (medians over runs)", "",
               "| plant | strategy | shift time s | fill delay s | dip N m | peak N m | flare rad/s | energy J |",
               "|---|---|---|---|---|---|---|---|"]
     for name, p in summary.items():

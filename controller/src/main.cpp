@@ -83,6 +83,8 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
       {"detector", "t23_lag", Dim::kTime, &p.detector.t23_lag_s},
       {"detector", "onset_lag", Dim::kTime, &p.onset.lag_s, true},
       {"detector", "onset_threshold", Dim::kDimensionless, &p.onset.z},
+      {"detector", "onset_shape_tc", Dim::kTime, &p.onset.shape_tc_s},      // 0: a free step + ramp
+      {"detector", "onset_shape_ramp", Dim::kTime, &p.onset.shape_ramp_s},
       {"schedule", "shift_speed_base", Dim::kSpeed, &p.shift_speed_base_mps},
       {"schedule", "shift_speed_per_pedal", Dim::kSpeed, &p.shift_speed_per_pedal_mps},  // per unit of pedal
   };
@@ -127,6 +129,8 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
     }
   }
   if (p.model.x_free_m >= p.model.x_max_m) throw std::runtime_error(fmt::format("{}: model.x_free must be less than model.x_max", path));
+  if (p.onset.shape_tc_s > 0 && !(p.onset.shape_ramp_s > 0))
+    throw std::runtime_error(fmt::format("{}: detector.onset_shape_ramp must be positive while detector.onset_shape_tc is", path));
 }
 
 void apply_learned(const ctl::LearnedState& l, ctl::ControllerParams& p, ctl::ControllerState& s, ctl::AdapterState& a) {

@@ -39,6 +39,19 @@ OnsetGlrState onset_glr_start(const DrivelineObserverState& h0, const DrivelineC
   };
   s.ramp = signature(0.0, 1.0);
   s.step = signature(1.0, 0.0);
+  if (p.shape_tc_s > 0) {
+    // The shape's signature by superposition of its increments on the step's.
+    s.shape_tc_s = p.shape_tc_s;
+    s.shape_ramp_s = p.shape_ramp_s;
+    auto q = [&](double t) { return (1 - std::exp(-t / p.shape_tc_s)) + t / p.shape_ramp_s; };
+    s.shape.assign(static_cast<size_t>(n), OnsetGlrState::Meas::Zero());
+    for (int l = 0; l < n; ++l) {
+      const double dq = q((l + 1) * dt_s) - q(l * dt_s);
+      for (int m = l; m < n; ++m) s.shape[static_cast<size_t>(m)] += dq * s.step[static_cast<size_t>(m - l)];
+    }
+    s.shape_info.assign(1, 0.0);
+    for (const auto& g : s.shape) s.shape_info.push_back(s.shape_info.back() + g.dot(s.s_inv * g));
+  }
   s.info.reserve(static_cast<size_t>(n) + 1);
   s.info.push_back(Eigen::Matrix2d::Zero());
   for (int m = 0; m < n; ++m) {
@@ -83,14 +96,22 @@ void onset_glr_add(OnsetGlrState& s, double t, const DrivelineObserverState& h0,
   std::vector<Fit> fits(static_cast<size_t>(k - first + 1));
   int best = -1;
   for (int j = first; j <= k; ++j) {
-    Eigen::Vector2d v = Eigen::Vector2d::Zero();
-    for (int i = j; i <= k; ++i) {
-      const auto& w = s.w[static_cast<size_t>(i)];
-      v(0) += s.ramp[static_cast<size_t>(i - j)].dot(w);
-      v(1) += s.step[static_cast<size_t>(i - j)].dot(w);
-    }
     const size_t idx = static_cast<size_t>(j - first);
-    fits[idx] = fit(v, s.info[static_cast<size_t>(k - j + 1)]);
+    if (s.shape_tc_s > 0) {
+      // One amplitude A >= 0 of the calibrated shape (kept in b).
+      double v = 0;
+      for (int i = j; i <= k; ++i) v += s.shape[static_cast<size_t>(i - j)].dot(s.w[static_cast<size_t>(i)]);
+      const double d = s.shape_info[static_cast<size_t>(k - j + 1)];
+      fits[idx] = v > 0 && d > 0 ? Fit{v / d, 0.0, v * v / d} : Fit{};
+    } else {
+      Eigen::Vector2d v = Eigen::Vector2d::Zero();
+      for (int i = j; i <= k; ++i) {
+        const auto& w = s.w[static_cast<size_t>(i)];
+        v(0) += s.ramp[static_cast<size_t>(i - j)].dot(w);
+        v(1) += s.step[static_cast<size_t>(i - j)].dot(w);
+      }
+      fits[idx] = fit(v, s.info[static_cast<size_t>(k - j + 1)]);
+    }
     if (best < 0 || fits[idx].llr > fits[static_cast<size_t>(best - first)].llr) best = j;
   }
   if (best < 0) return;
@@ -106,7 +127,10 @@ void onset_glr_add(OnsetGlrState& s, double t, const DrivelineObserverState& h0,
   s.slope_nmps = fits[bi].b;
   s.step_nm = fits[bi].a;
   s.llr = fits[bi].llr;
-  if (!s.detected && s.llr >= p.z * p.z && s.step_nm + s.slope_nmps * (t - onset) >= p.rise_nm) s.detected = true;
+  const double rise = s.shape_tc_s > 0
+                          ? s.slope_nmps * ((1 - std::exp(-(t - onset) / s.shape_tc_s)) + (t - onset) / s.shape_ramp_s)
+                          : s.step_nm + s.slope_nmps * (t - onset);
+  if (!s.detected && s.llr >= p.z * p.z && rise >= p.rise_nm) s.detected = true;
 }
 
 }  // namespace clutch_hil::controller

@@ -152,6 +152,7 @@ TEST(OnsetGlr, LocatesARampOnsetInWhiteInnovationsTheSteeperTheBetter) {
   const DrivelineObserverParams op;
   DrivelineObserverState h0 = settled_zero_torque_observer(cal, op);
   OnsetGlrParams p;
+  p.shape_tc_s = 0;  // the free step + ramp
   const Eigen::LLT<Eigen::Matrix<double, 5, 5>> chol(h0.innovation_cov);
   auto median_error = [&](double slope_nmps) {
     std::vector<double> errors;
@@ -178,6 +179,45 @@ TEST(OnsetGlr, LocatesARampOnsetInWhiteInnovationsTheSteeperTheBetter) {
   EXPECT_LT(steep, 0.005);
   EXPECT_LT(fill, 0.015);
   EXPECT_LT(steep, fill);
+}
+
+// The fill's onset has a shape (a fast rise as the piston meets the isolation spring, then
+// the pressure's ramp); with that shape calibrated, one amplitude is left to fit and the
+// onset is located better than by the free step + ramp (the Cramer-Rao bound's "slope
+// known" case). Both see the same shaped onset in the same white innovations.
+TEST(OnsetGlr, ACalibratedShapeLocatesTheOnsetBetterThanAFreeStepAndRamp) {
+  const DrivelineCalibration cal;
+  const DrivelineObserverParams op;
+  DrivelineObserverState h0 = settled_zero_torque_observer(cal, op);
+  const Eigen::LLT<Eigen::Matrix<double, 5, 5>> chol(h0.innovation_cov);
+  OnsetGlrParams shaped;  // the default: the calibrated shape
+  ASSERT_GT(shaped.shape_tc_s, 0);
+  OnsetGlrParams free = shaped;
+  free.shape_tc_s = 0;
+  const OnsetGlrState reference = onset_glr_start(h0, cal, kDt, shaped);
+  auto median_error = [&](const OnsetGlrParams& p) {
+    std::vector<double> errors;
+    for (uint64_t seed = 1; seed <= 40; ++seed) {
+      std::mt19937_64 rng(seed);
+      std::normal_distribution<double> unit(0.0, 1.0);
+      OnsetGlrState g = onset_glr_start(h0, cal, kDt, p);
+      const double t0 = 100.0, onset = t0 + 39 * kDt;
+      for (int i = 0; i < 120 && !g.detected; ++i) {
+        h0.innovation = white_innovation(chol, rng, unit);
+        // 9 N m of shape amplitude: the fill's contact on the plant (~1000 N m/s at first).
+        if (i >= 40) h0.innovation += 9.0 * reference.shape[static_cast<size_t>(i - 40)];
+        onset_glr_add(g, t0 + i * kDt, h0, p);
+      }
+      EXPECT_TRUE(g.detected) << "seed " << seed;
+      errors.push_back(std::abs(g.onset_s - onset));
+    }
+    std::sort(errors.begin(), errors.end());
+    return errors[errors.size() / 2];
+  };
+  const double with_shape = median_error(shaped), with_step_ramp = median_error(free);
+  std::printf("onset of the fill's shape in white innovations, |error| p50: shape %.1f ms, step + ramp %.1f ms (40 runs)\n",
+              1e3 * with_shape, 1e3 * with_step_ramp);
+  EXPECT_LT(with_shape, with_step_ramp);
 }
 
 TEST(OnsetGlr, NoiseAloneRarelyPassesTheThreshold) {

@@ -90,6 +90,7 @@ def test_controller_config_takes_units(tmp_path):
     ("[shaper]\nboost_end_x_fraction = \"120 %\"\n", "shaper.boost_end_x_fraction must be a fraction from 0 to 1"),
     ("[shaper]\nboost_end_x_fraction = \"5 ms\"\n", "'ms' is a time (s), but shaper.boost_end_x_fraction is a fraction"),
     ("[detector]\ndriveline_observer = 1\n", "detector.driveline_observer must be true or false"),
+    ("[detector]\nonset_shape_ramp = \"0 ms\"\n", "detector.onset_shape_ramp must be positive while detector.onset_shape_tc is"),
 ])
 def test_bad_controller_config_is_refused(tmp_path, text, message):
     cfg = tmp_path / "c.toml"

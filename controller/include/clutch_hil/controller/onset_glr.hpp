@@ -17,6 +17,15 @@
 // the onset is the j of the largest l_j (refined between samples by a parabola), and t23
 // is declared once that l_j passes z^2 and the fitted rise is large.
 //
+// By default the step and the ramp are not free: the fill's contact has a shape, a fast
+// rise as the piston meets the isolation spring, then the pressure's ramp,
+//   T = A ((1 - exp(-s / tc)) + s / t_r),   tc ~6 ms, t_r ~45 ms (plant, nine plants),
+// and its signature q (by superposition of the step's) leaves one amplitude to fit:
+// A_j = v_j / D_j, l_j = v_j^2 / D_j with v_j = sum_i q_{i-j}' w_i. With the step and the
+// ramp free, the noise trades one against the other (a late step or an early ramp: t23
+// p5/p95 -16/+12 ms over a campaign); with the shape known the onset is pinned as the
+// Cramer-Rao bound's "slope known" case says (6 -> 3 ms sigma).
+//
 // Why not a hinge fitted to the free observer's torque (feedback.hpp): that estimate is
 // smooth, so its samples are correlated and a hinge test on them finds onsets in the
 // estimate's own wander; the innovations are white, so here the threshold means what it
@@ -41,18 +50,25 @@ struct OnsetGlrParams {
   double z = 4.5;
   double rise_nm = 5.0;  // and the fitted rise b (t_now - tau) is at least this
   // t23 = onset - lag: the onset comes out late by this on the nine plants (a calibration of
-  // what the model leaves out: the torque's curved start; detection test).
-  double lag_s = 0.006;
+  // what the model leaves out; detection test). 6 ms for the free step + ramp.
+  double lag_s = 0.004;
+  // The calibrated onset shape T = A ((1 - exp(-s / shape_tc_s)) + s / shape_ramp_s),
+  // read off the plant's clutch torque after contact; shape_tc_s = 0: the free step + ramp.
+  double shape_tc_s = 0.006;
+  double shape_ramp_s = 0.045;
 };
 
 struct OnsetGlrState {
   using Meas = Eigen::Matrix<double, DrivelineObserverState::kMeas, 1>;
   std::vector<Meas> ramp, step;  // g_m for a unit ramp (1 N m/s), f_m for a unit step (1 N m)
   std::vector<Eigen::Matrix2d> info;  // sum of u_m' S^-1 u_m over m < n (prefix sums)
+  std::vector<Meas> shape;       // the calibrated shape's signature (shape mode)
+  std::vector<double> shape_info;  // its prefix sums of q_m' S^-1 q_m
   Eigen::Matrix<double, DrivelineObserverState::kMeas, DrivelineObserverState::kMeas> s_inv;
   std::vector<double> t_s;       // sample times
   std::vector<Meas> w;           // S^-1 nu_i
   double dt_s = 0;
+  double shape_tc_s = 0, shape_ramp_s = 0;  // 0: step + ramp
   bool ready = false;
   double onset_s = -1, slope_nmps = 0, step_nm = 0, llr = 0;  // best onset so far
   bool detected = false;
