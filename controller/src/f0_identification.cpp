@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+
 namespace clutch_hil::controller {
 
 F0Fit identify_f0(const InertiaPhaseSamples& s, const DrivelineCalibration& d, const ClutchTorqueMap& map,

@@ -8,6 +8,9 @@ namespace clutch_hil::controller {
 namespace {
 using S = DrivelineObserverState;
 using Vec = Eigen::Matrix<double, S::kN, 1>;
+
+// The calibrated onset shape q(s), in N m per unit of amplitude (onset_glr.hpp).
+double shape_q(double s, double tc_s, double ramp_s) { return (1 - std::exp(-s / tc_s)) + s / ramp_s; }
 }  // namespace
 
 OnsetGlrState onset_glr_start(const DrivelineObserverState& h0, const DrivelineCalibration& cal, double dt_s,
@@ -43,10 +46,10 @@ OnsetGlrState onset_glr_start(const DrivelineObserverState& h0, const DrivelineC
     // The shape's signature by superposition of its increments on the step's.
     s.shape_tc_s = p.shape_tc_s;
     s.shape_ramp_s = p.shape_ramp_s;
-    auto q = [&](double t) { return (1 - std::exp(-t / p.shape_tc_s)) + t / p.shape_ramp_s; };
     s.shape.assign(static_cast<size_t>(n), OnsetGlrState::Meas::Zero());
     for (int l = 0; l < n; ++l) {
-      const double dq = q((l + 1) * dt_s) - q(l * dt_s);
+      const double dq =
+          shape_q((l + 1) * dt_s, p.shape_tc_s, p.shape_ramp_s) - shape_q(l * dt_s, p.shape_tc_s, p.shape_ramp_s);
       for (int m = l; m < n; ++m) s.shape[static_cast<size_t>(m)] += dq * s.step[static_cast<size_t>(m - l)];
     }
     s.shape_info.assign(1, 0.0);
@@ -127,9 +130,8 @@ void onset_glr_add(OnsetGlrState& s, double t, const DrivelineObserverState& h0,
   s.slope_nmps = fits[bi].b;
   s.step_nm = fits[bi].a;
   s.llr = fits[bi].llr;
-  const double rise = s.shape_tc_s > 0
-                          ? s.slope_nmps * ((1 - std::exp(-(t - onset) / s.shape_tc_s)) + (t - onset) / s.shape_ramp_s)
-                          : s.step_nm + s.slope_nmps * (t - onset);
+  const double rise = s.shape_tc_s > 0 ? s.slope_nmps * shape_q(t - onset, s.shape_tc_s, s.shape_ramp_s)
+                                       : s.step_nm + s.slope_nmps * (t - onset);
   if (!s.detected && s.llr >= p.z * p.z && rise >= p.rise_nm) s.detected = true;
 }
 

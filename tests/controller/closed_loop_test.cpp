@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
+#include <vector>
 
 #include "closed_loop.hpp"
 
@@ -26,6 +28,19 @@ void print(const harness::ClosedLoopResult& r) {
                 s.truth.t34_s < 0 ? -1 : s.truth.t34_s - m.start_s, m.shift_time_s, m.torque_dip_nm, m.torque_peak_nm,
                 m.turbine_flare_radps, m.stroke_pressure_pa / 1e3, m.abort_reason.c_str());
   }
+}
+
+// The plant's true stroke pressure: where its piston holds at x_free, (F0 - K x_free) / A.
+double true_stroke_pressure_pa(const plant::ClutchParams& c) { return (c.f0_n - c.k_return_npm * c.x_free_m) / c.area_m2; }
+
+// The learning hook, recording theta1's P_s after each shift.
+std::function<void(const harness::ShiftRecord&, controller::ControllerState&, controller::ControllerParams&)> recording_p_s(
+    std::function<void(const harness::ShiftRecord&, controller::ControllerState&, controller::ControllerParams&)> hook,
+    std::vector<double>& learned) {
+  return [hook, &learned](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
+    hook(r, cs, cp);
+    learned.push_back(cs.theta1.p_s_pa);
+  };
 }
 }  // namespace
 
@@ -84,21 +99,17 @@ TEST(ClosedLoop, StrokePressureLearnedByUnderStroking) {
   // The reversal is the model's piston's, so this finds the model's stroke pressure (right
   // here: the calibration is the nominal plant's; on another F0 it takes theta0's F0, see
   // F0AndStrokePressureLearnedOnPlantsWithAnotherF0). It needs a stroke stage long enough
-  // to raise P_s out of a reversal (~25 ms): the pressure-domain boost end (its fill
-  // ~0.35 s); the default position-domain end leaves 5-10 ms and never converges.
+  // to raise P_s out of a reversal (10 kPa at 400 kPa/s: 25 ms): the pressure-domain boost
+  // end (its fill ~0.35 s); the default position-domain end leaves 5-10 ms and never
+  // converges.
   harness::ClosedLoopConfig cfg;
   cfg.plant.sequence.repetitions = 10;
   cfg.controller.shaper.boost_end_x_fraction = 0;
-  cfg.after_shift = harness::learning_hook(controller::AdapterParams{}, nullptr, /*adapt_theta0=*/false);
   std::vector<double> learned;
-  auto hook = cfg.after_shift;
-  cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
-    hook(r, cs, cp);
-    learned.push_back(cs.theta1.p_s_pa);
-  };
+  cfg.after_shift =
+      recording_p_s(harness::learning_hook(controller::AdapterParams{}, nullptr, /*adapt_theta0=*/false), learned);
   const auto r = harness::run_closed_loop(cfg);
-  const auto& c = cfg.plant.onc;
-  const double truth = (c.f0_n - c.k_return_npm * c.x_free_m) / c.area_m2;
+  const double truth = true_stroke_pressure_pa(cfg.plant.onc);
   ASSERT_EQ(learned.size(), 10u);
   int converged = 0;
   for (size_t i = 0; i < learned.size(); ++i) {
@@ -124,14 +135,10 @@ TEST(ClosedLoop, F0AndStrokePressureLearnedOnPlantsWithAnotherF0) {
     cfg.plant.onc.f0_n *= scale;
     std::vector<controller::AdapterState> log;
     std::vector<double> learned;
-    auto hook = harness::learning_hook(controller::AdapterParams{}, &log);
-    cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
-      hook(r, cs, cp);
-      learned.push_back(cs.theta1.p_s_pa);
-    };
+    cfg.after_shift = recording_p_s(harness::learning_hook(controller::AdapterParams{}, &log), learned);
     const auto r = harness::run_closed_loop(cfg);
     const auto& c = cfg.plant.onc;
-    const double p_s_true = (c.f0_n - c.k_return_npm * c.x_free_m) / c.area_m2;
+    const double p_s_true = true_stroke_pressure_pa(c);
     ASSERT_EQ(r.shifts.size(), 10u);
     double worst_fit = 0;
     for (size_t i = 0; i < r.shifts.size(); ++i) {

@@ -142,6 +142,29 @@ Eigen::Matrix<double, 5, 1> white_innovation(const Eigen::LLT<Eigen::Matrix<doub
   for (int k = 0; k < 5; ++k) n(k) = unit(rng);
   return chol.matrixL() * n;
 }
+
+// Median |onset error| of the test p over 40 white-noise runs in which `signature` (scaled
+// by `amplitude`) has its first effect at sample 40 (so the torque starts at sample 39).
+double median_onset_error(DrivelineObserverState h0, const DrivelineCalibration& cal, const OnsetGlrParams& p,
+                          const std::vector<OnsetGlrState::Meas>& signature, double amplitude) {
+  const Eigen::LLT<Eigen::Matrix<double, 5, 5>> chol(h0.innovation_cov);
+  std::vector<double> errors;
+  for (uint64_t seed = 1; seed <= 40; ++seed) {
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> unit(0.0, 1.0);
+    OnsetGlrState g = onset_glr_start(h0, cal, kDt, p);
+    const double t0 = 100.0, onset = t0 + 39 * kDt;
+    for (int i = 0; i < 120 && !g.detected; ++i) {
+      h0.innovation = white_innovation(chol, rng, unit);
+      if (i >= 40) h0.innovation += amplitude * signature[static_cast<size_t>(i - 40)];
+      onset_glr_add(g, t0 + i * kDt, h0, p);
+    }
+    EXPECT_TRUE(g.detected) << "amplitude " << amplitude << " seed " << seed;
+    errors.push_back(std::abs(g.onset_s - onset));
+  }
+  std::sort(errors.begin(), errors.end());
+  return errors[errors.size() / 2];
+}
 }  // namespace
 
 // The onset of a ramp is located as well as the driveline lets it be: a steep one within a
@@ -153,26 +176,8 @@ TEST(OnsetGlr, LocatesARampOnsetInWhiteInnovationsTheSteeperTheBetter) {
   DrivelineObserverState h0 = settled_zero_torque_observer(cal, op);
   OnsetGlrParams p;
   p.shape_tc_s = 0;  // the free step + ramp
-  const Eigen::LLT<Eigen::Matrix<double, 5, 5>> chol(h0.innovation_cov);
-  auto median_error = [&](double slope_nmps) {
-    std::vector<double> errors;
-    for (uint64_t seed = 1; seed <= 40; ++seed) {
-      std::mt19937_64 rng(seed);
-      std::normal_distribution<double> unit(0.0, 1.0);
-      OnsetGlrState g = onset_glr_start(h0, cal, kDt, p);
-      // The ramp's first effect is at sample 40 (so it starts at sample 39).
-      const double t0 = 100.0, onset = t0 + 39 * kDt;
-      for (int i = 0; i < 120 && !g.detected; ++i) {
-        h0.innovation = white_innovation(chol, rng, unit);
-        if (i >= 40) h0.innovation += slope_nmps * g.ramp[static_cast<size_t>(i - 40)];
-        onset_glr_add(g, t0 + i * kDt, h0, p);
-      }
-      EXPECT_TRUE(g.detected) << "slope " << slope_nmps << " seed " << seed;
-      errors.push_back(std::abs(g.onset_s - onset));
-    }
-    std::sort(errors.begin(), errors.end());
-    return errors[errors.size() / 2];
-  };
+  const OnsetGlrState reference = onset_glr_start(h0, cal, kDt, p);
+  auto median_error = [&](double slope_nmps) { return median_onset_error(h0, cal, p, reference.ramp, slope_nmps); };
   const double steep = median_error(2000), fill = median_error(600);
   std::printf("onset of a ramp in white innovations, |error| p50: 2000 N m/s %.1f ms, 600 N m/s %.1f ms (40 runs each)\n",
               1e3 * steep, 1e3 * fill);
@@ -189,31 +194,13 @@ TEST(OnsetGlr, ACalibratedShapeLocatesTheOnsetBetterThanAFreeStepAndRamp) {
   const DrivelineCalibration cal;
   const DrivelineObserverParams op;
   DrivelineObserverState h0 = settled_zero_torque_observer(cal, op);
-  const Eigen::LLT<Eigen::Matrix<double, 5, 5>> chol(h0.innovation_cov);
   OnsetGlrParams shaped;  // the default: the calibrated shape
   ASSERT_GT(shaped.shape_tc_s, 0);
   OnsetGlrParams free = shaped;
   free.shape_tc_s = 0;
   const OnsetGlrState reference = onset_glr_start(h0, cal, kDt, shaped);
-  auto median_error = [&](const OnsetGlrParams& p) {
-    std::vector<double> errors;
-    for (uint64_t seed = 1; seed <= 40; ++seed) {
-      std::mt19937_64 rng(seed);
-      std::normal_distribution<double> unit(0.0, 1.0);
-      OnsetGlrState g = onset_glr_start(h0, cal, kDt, p);
-      const double t0 = 100.0, onset = t0 + 39 * kDt;
-      for (int i = 0; i < 120 && !g.detected; ++i) {
-        h0.innovation = white_innovation(chol, rng, unit);
-        // 9 N m of shape amplitude: the fill's contact on the plant (~1000 N m/s at first).
-        if (i >= 40) h0.innovation += 9.0 * reference.shape[static_cast<size_t>(i - 40)];
-        onset_glr_add(g, t0 + i * kDt, h0, p);
-      }
-      EXPECT_TRUE(g.detected) << "seed " << seed;
-      errors.push_back(std::abs(g.onset_s - onset));
-    }
-    std::sort(errors.begin(), errors.end());
-    return errors[errors.size() / 2];
-  };
+  // 9 N m of shape amplitude: the fill's contact on the plant (~1000 N m/s at first).
+  auto median_error = [&](const OnsetGlrParams& p) { return median_onset_error(h0, cal, p, reference.shape, 9.0); };
   const double with_shape = median_error(shaped), with_step_ramp = median_error(free);
   std::printf("onset of the fill's shape in white innovations, |error| p50: shape %.1f ms, step + ramp %.1f ms (40 runs)\n",
               1e3 * with_shape, 1e3 * with_step_ramp);

@@ -24,8 +24,8 @@ struct AdapterParams {
   int every_n_shifts = 1;
   Eigen::Vector3d lo{0.25, 0.25, 0.8};   // bounds, relative to the calibration
   Eigen::Vector3d hi{4.0, 4.0, 1.25};
-  // With F0 identified and held the timing errors are fitted by K1 and K2 alone, whose
-  // trade-off direction is weak (singular value ~0.01 s per unit): a damping of 3e-3
+  // With F0 identified and held the timing errors are fitted by K1 and K2 alone, along a
+  // weak trade-off direction: a damping of 3e-3
   // (chosen while F0 was free) stalled runs a few ms off on x_free -10 % and x_max +10 %
   // (truth-converged 14 and 19 of 25); 1e-4 converges 25 of 25 against the truth on both.
   double damping = 1e-4;                 // lambda

@@ -19,7 +19,8 @@
 //
 // By default the step and the ramp are not free: the fill's contact has a shape, a fast
 // rise as the piston meets the isolation spring, then the pressure's ramp,
-//   T = A ((1 - exp(-s / tc)) + s / t_r),   tc ~6 ms, t_r ~45 ms (plant, nine plants),
+//   T = A ((1 - exp(-s / tc)) + s / t_r),   tc ~6 ms, t_r ~45 ms (read off the plant's
+//   clutch torque after contact on the nominal and x_free -10 % plants),
 // and its signature q (by superposition of the step's) leaves one amplitude to fit:
 // A_j = v_j / D_j, l_j = v_j^2 / D_j with v_j = sum_i q_{i-j}' w_i. With the step and the
 // ramp free, the noise trades one against the other (a late step or an early ramp: t23

@@ -64,8 +64,9 @@ double estimated_stroke_pressure_pa(const ClutchModelParams& model);
 // reverses where the model's springs outweigh the command), so the learned value and its
 // samples belong to the old theta0. P_s restarts at the new model's, samples cleared. With
 // the position-domain boost end the stroke stage lasts 5-10 ms, too short for a reversal
-// to be raised out of (the raise needs ~25 ms): P_s then follows theta0 alone, and so
-// F0 from the inertia phase is what puts it right on a plant whose F0 is not calibrated.
+// to be raised out of (10 kPa below at 400 kPa/s: 25 ms): P_s then follows theta0 alone,
+// and so F0 from the inertia phase is what puts it right on a plant whose F0 is not
+// calibrated.
 Theta1 follow_theta0(const Theta1& th, std::vector<double>& samples, const ClutchModelParams& model);
 // After a shift: fold its converged value into theta1.P_s (average of recent shifts).
 Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, const ShaperState& s, const ShaperParams& p);
