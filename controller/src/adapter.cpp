@@ -60,8 +60,30 @@ AdapterParams noise_robust(AdapterParams p) {
   return p;
 }
 
+Eigen::Vector2d window_error(const std::vector<WindowShift>& w, const ClutchModelParams& m) {
+  Eigen::Vector2d e = Eigen::Vector2d::Zero();
+  for (const auto& s : w) e += model_event_times(s.cmd_pa, s.dt_s, s.oil_temp_c, m) - s.t_detected_s;
+  return w.empty() ? e : Eigen::Vector2d(e / static_cast<double>(w.size()));
+}
+
+namespace {
+ClutchModelParams with_theta0(const AdapterState& a, const ClutchModelParams& m) {
+  ClutchModelParams out = m;
+  apply_theta0(a, out);
+  return out;
+}
+}  // namespace
+
 AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, ClutchModelParams& m, const AdapterParams& p) {
   AdapterState a = a0;
+  const bool windowed = p.window_shifts > 1 && !ev.cmd_pa.empty();
+  if (windowed) {
+    // The detected times themselves, so that the error can be re-evaluated at any theta0:
+    // the model replayed on the commands is the estimator that ran in the loop.
+    const Eigen::Vector2d t_model = model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, with_theta0(a, m));
+    a.window.push_back({ev.cmd_pa, t_model - ev.e, ev.dt_s, ev.oil_temp_c});
+    if (a.window.size() > static_cast<size_t>(p.window_shifts)) a.window.erase(a.window.begin());
+  }
   a.pending.push_back(ev.e);
   if (static_cast<int>(a.pending.size()) < p.every_n_shifts) {
     apply_theta0(a, m);
@@ -71,6 +93,7 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
   for (const auto& v : a.pending) e += v;
   e /= static_cast<double>(a.pending.size());
   a.pending.clear();
+  if (windowed) e = window_error(a.window, with_theta0(a, m));
 
   const double err = e.cwiseAbs().maxCoeff();
   if (!a.jacobian_ready) {
@@ -103,16 +126,30 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
     a.f0_identified = true;
   }
 
-  if (err > p.converged_s) {
+  // The window's errors at the theta0 the step starts from (F0 may just have moved).
+  if (windowed && a.u[2] != a.u_prev[2]) e = window_error(a.window, with_theta0(a, m));
+  // With the K prior there is something to do while the times fit: move along the
+  // direction they leave open, toward the reference.
+  const bool k_prior = p.k_prior_s > 0;
+  if (err > p.converged_s || k_prior) {
     // (3.16) with damping rows, within the bounds and the step limit; F0 held once
     // identified.
     const bool identified = p.identify_f0 && a.f0_identified;
     const bool prior = identified && p.f0_prior_s > 0;
-    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(prior ? 6 : 5, 3);
+    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(5 + (prior ? 1 : 0) + (k_prior ? 2 : 0), 3);
     A.topRows(2) = a.jac.j;
     A.middleRows(2, 3) = std::sqrt(p.damping) * Eigen::Matrix3d::Identity();
     Eigen::VectorXd b = Eigen::VectorXd::Zero(A.rows());
     b.head(2) = -e;
+    if (k_prior) {
+      // k_prior_s * log(K (u + du) / K_ref), linearised in du.
+      const Eigen::Index r0 = A.rows() - 2;
+      for (int i = 0; i < 2; ++i) {
+        const double ref = p.k_ref[i] > 0 ? p.k_ref[i] : a.calibration[i];
+        A(r0 + i, i) = p.k_prior_s / a.u[i];
+        b[r0 + i] = -p.k_prior_s * std::log(a.u[i] * a.calibration[i] / ref);
+      }
+    }
     // The identified F0 as a third measurement: a row weighing its relative error against
     // the timing errors (f0_prior_s seconds per unit).
     if (prior) {
@@ -132,15 +169,25 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
       // further from them than now is halved (a backtracking line search).
       Eigen::Vector3d step = r.x;
       if (p.line_search && !ev.cmd_pa.empty()) {
-        ClutchModelParams mc = m;
-        apply_theta0(a, mc);
-        const Eigen::Vector2d t_meas = model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, mc) - e;
+        const Eigen::Vector2d t_meas = model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, with_theta0(a, m)) - e;
+        // The objective the step minimises, without its damping: the timing errors (the
+        // window's, or this shift's) and the K prior.
+        auto cost = [&](const AdapterState& s) {
+          const ClutchModelParams ms = with_theta0(s, m);
+          double c = (windowed ? window_error(a.window, ms)
+                               : Eigen::Vector2d(model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, ms) - t_meas))
+                         .squaredNorm();
+          for (int i = 0; i < 2 && k_prior; ++i) {
+            const double ref = p.k_ref[i] > 0 ? p.k_ref[i] : s.calibration[i];
+            c += std::pow(p.k_prior_s * std::log(s.u[i] * s.calibration[i] / ref), 2);
+          }
+          return c;
+        };
+        const double now = cost(a);
         for (int k = 0; k < 5; ++k) {
           AdapterState trial = a;
           trial.u += step;
-          ClutchModelParams mt = m;
-          apply_theta0(trial, mt);
-          if ((model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, mt) - t_meas).norm() < e.norm()) break;
+          if (cost(trial) < now) break;
           step *= 0.5;
         }
       }

@@ -192,6 +192,15 @@ int main(int argc, char** argv) {
   app.add_flag("--no-adapt", no_adapt, "keep theta0 (K1, K2, F0) fixed; theta1 still learns");
   app.add_option("--adapt-every", adapt_every, "update theta0 every N shifts")->check(CLI::PositiveNumber);
   app.add_option("--jacobian", jacobian_method, "Jacobian learner")->check(CLI::IsMember({"kalman", "rls", "lms"}));
+  ctl::AdapterParams adapt;
+  app.add_option("--adapt-window", adapt.window_shifts,
+                 "theta0 steps on the mean error of the last N shifts, each re-evaluated at the current theta0 (1: the "
+                 "last shift's, as the thesis)")
+      ->check(CLI::Range(1, 100))
+      ->capture_default_str();
+  app.add_option("--k-prior", adapt.k_prior_s, "K1, K2 pulled toward the calibration, s per unit of log (0: none)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_option("--duration", duration_s, "stop after this much plant time, s (0: when the plant says done)");
   app.add_option("--idle-timeout", idle_timeout_s, "stop when no plant period arrives for this long, s (0: never)");
   CLI11_PARSE(app, argc, argv);
@@ -215,7 +224,6 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, on_signal);
 
   ctl::ControllerState state = ctl::initial_controller_state(params, 0);
-  ctl::AdapterParams adapt;
   adapt.every_n_shifts = adapt_every;
   adapt.jacobian.method = jacobian_method == "rls" ? ctl::JacobianMethod::kRls
                           : jacobian_method == "lms" ? ctl::JacobianMethod::kLms

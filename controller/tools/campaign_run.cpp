@@ -54,6 +54,10 @@ int main(int argc, char** argv) {
   app.add_option("--jacobian", jacobian, "Jacobian learner")->check(CLI::IsMember({"kalman", "rls", "lms"}));
   app.add_option("--damping", adapter.damping, "lambda of the damped step (3.26)")->check(CLI::NonNegativeNumber);
   app.add_option("--max-step", adapter.max_step, "largest theta0 step per update, relative")->check(CLI::PositiveNumber);
+  app.add_option("--window", adapter.window_shifts, "theta0 step on the mean error of the last N shifts, re-evaluated (1: the last shift's)")
+      ->check(CLI::Range(1, 100));
+  app.add_option("--k-prior", adapter.k_prior_s, "K1, K2 pulled toward the calibration, s per unit of log (0: no prior)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--f0-prior", adapter.f0_prior_s, "identified F0 as a soft row, s per unit (0: held)")->check(CLI::NonNegativeNumber);
   app.add_flag("!--no-identify-f0", adapter.identify_f0, "F0 left to the bounded least-squares step, as in the thesis (default: from the inertia phase)");
   bool hold_f0 = false, robust = false;
@@ -84,6 +88,8 @@ int main(int argc, char** argv) {
   cfg.controller.detector.t23_lag_s = t23_lag;
   cfg.seed = seed;
   auto& model = cfg.controller.model;
+  // The prior's reference is the calibration, not the initial condition the run starts from.
+  adapter.k_ref = Eigen::Vector2d(model.k1_fill, model.k2_fill);
   model.k1_fill *= k1_scale;
   model.k2_fill *= k2_scale;
   model.f0_n *= f0_scale;

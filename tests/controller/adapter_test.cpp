@@ -88,6 +88,38 @@ TEST(Adapter, StaysInsideThePhysicalBounds) {
   }
 }
 
+namespace {
+struct NoisyRun {
+  double timing_ms;   // noise-free model vs truth at the end, max of the two times
+  double log_k1;      // log(K1 / K1 of the truth) at the end
+};
+// `shifts` shifts whose detected times carry white noise (sigma per time), F0 held, from an
+// initial (K1, K2) scale.
+NoisyRun noisy_run(const AdapterParams& base, double k1, double k2, uint64_t seed, double sd23_s, double sd34_s, int shifts) {
+  const ClutchModelParams calib;
+  const auto cmd = baseline_commands();
+  const ClutchModelParams truth = true_clutch(calib);
+  const Eigen::Vector2d t_true = model_event_times(cmd, 0.002, 80, truth);
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n23(0.0, sd23_s), n34(0.0, sd34_s);
+  AdapterParams p = base;
+  p.identify_f0 = false;
+  p.lo[2] = p.hi[2] = 1.0;
+  ClutchModelParams m = calib;
+  AdapterState a = initial_adapter_state(calib);
+  a.u = Eigen::Vector3d(k1, k2, 1.0);
+  apply_theta0(a, m);
+  for (int s = 0; s < shifts; ++s) {
+    ShiftEvidence ev;
+    ev.cmd_pa = cmd;
+    const double d23 = n23(rng), d34 = n34(rng);
+    ev.e = model_event_times(cmd, 0.002, 80, m) - t_true + Eigen::Vector2d(d23, d34);
+    a = adapter_update(a, ev, m, p);
+  }
+  return {(model_event_times(cmd, 0.002, 80, m) - t_true).cwiseAbs().maxCoeff() * 1e3, std::log(m.k1_fill / truth.k1_fill)};
+}
+}  // namespace
+
 // Detected times scatter (~15 ms on the plant). With full steps, a Jacobian re-learned from
 // noisy error changes, stall re-initialisation and a line search judged on noisy times,
 // the adapter chases that noise; the noise-robust settings (the model's finite-difference
@@ -95,36 +127,97 @@ TEST(Adapter, StaysInsideThePhysicalBounds) {
 // errors are zero on average. Judged on the noise-free model-vs-truth error after 40
 // noisy shifts, mean over initial conditions and noise seeds.
 TEST(Adapter, NoiseRobustSettingsAverageNoisyDetections) {
-  const ClutchModelParams calib;
-  const auto cmd = baseline_commands();
-  const Eigen::Vector2d t_true = model_event_times(cmd, 0.002, 80, true_clutch(calib));
-  auto final_error = [&](const AdapterParams& base) {
-    double sum = 0;
+  auto final_error = [&](const AdapterParams& p) {
+    double sum_ms = 0;
     int n = 0;
-    for (int seed = 1; seed <= 4; ++seed)
+    for (uint64_t seed = 1; seed <= 4; ++seed)
       for (double k1 : {0.5, 1.0, 2.0}) {
-        std::mt19937_64 rng(static_cast<uint64_t>(seed));
-        std::normal_distribution<double> noise(0.0, 0.015);
-        AdapterParams p = base;
-        p.identify_f0 = false;
-        p.lo[2] = p.hi[2] = 1.0;
-        ClutchModelParams m = calib;
-        AdapterState a = initial_adapter_state(calib);
-        a.u = Eigen::Vector3d(k1, 1.0, 1.0);
-        apply_theta0(a, m);
-        for (int s = 0; s < 40; ++s) {
-          ShiftEvidence ev;
-          ev.cmd_pa = cmd;
-          ev.e = model_event_times(cmd, 0.002, 80, m) - t_true + Eigen::Vector2d(noise(rng), noise(rng));
-          a = adapter_update(a, ev, m, p);
-        }
-        sum += (model_event_times(cmd, 0.002, 80, m) - t_true).cwiseAbs().maxCoeff();
+        sum_ms += noisy_run(p, k1, 1.0, seed, 0.015, 0.015, 40).timing_ms;
         ++n;
       }
-    return sum / n;
+    return sum_ms / n * 1e-3;
   };
-  const double full = final_error(AdapterParams{}), robust = final_error(noise_robust(AdapterParams{}));
+  AdapterParams thesis;
+  thesis.window_shifts = 1;  // the last shift's errors, as the thesis
+  const double full = final_error(thesis), robust = final_error(noise_robust(thesis));
   std::printf("15 ms detection noise, 40 shifts: model vs truth %.1f ms with the thesis's settings, %.1f ms noise-robust\n",
               full * 1e3, robust * 1e3);
   EXPECT_LT(robust, 0.7 * full);
+}
+
+namespace {
+struct Spread {
+  double timing_ms, k1_rms, k1_range;
+};
+// 30 shifts with the plant's detection scatter (t23 sigma 5 ms, t34 2 ms), over 4 corners of
+// the initial-condition grid x 4 noise seeds.
+Spread spread_of(const AdapterParams& p) {
+  std::vector<double> lk;
+  double timing = 0, sq = 0;
+  for (uint64_t seed = 1; seed <= 4; ++seed)
+    for (auto [k1, k2] : {std::pair{0.5, 0.5}, {0.5, 2.0}, {2.0, 0.5}, {2.0, 2.0}}) {
+      const NoisyRun r = noisy_run(p, k1, k2, seed, 0.005, 0.002, 30);
+      timing += r.timing_ms;
+      sq += r.log_k1 * r.log_k1;
+      lk.push_back(r.log_k1);
+    }
+  const auto [lo, hi] = std::minmax_element(lk.begin(), lk.end());
+  const double n = static_cast<double>(lk.size());
+  return {timing / n, std::sqrt(sq / n), std::exp(*hi - *lo) - 1};
+}
+}  // namespace
+
+// With the thesis's last-shift errors each shift's detection noise moves theta0 along the
+// weak K1/K2 direction; the window's mean error, re-evaluated at the current theta0, averages
+// it. Judged where the noise shows: K1's distance from the truth after 30 shifts.
+TEST(Adapter, AWindowOfShiftsAveragesTheDetectionNoise) {
+  AdapterParams last;
+  last.window_shifts = 1;
+  AdapterParams window = last;
+  window.window_shifts = 8;
+  const Spread a = spread_of(last), b = spread_of(window);
+  std::printf("last shift: model vs truth %.2f ms, K1 rms %.1f %%, range %.0f %% | window of 8: %.2f ms, %.1f %%, %.0f %%\n",
+              a.timing_ms, 100 * a.k1_rms, 100 * a.k1_range, b.timing_ms, 100 * b.k1_rms, 100 * b.k1_range);
+  EXPECT_LT(b.k1_rms, 0.6 * a.k1_rms);
+  EXPECT_LT(b.timing_ms, a.timing_ms);
+}
+
+// Where the two times cannot decide (F0 left free: three unknowns, two equations, a line of
+// exact solutions), runs from different initial conditions stop at different points of it;
+// the K prior picks the point nearest the calibration, the same from every start, and the
+// times stay fitted.
+TEST(Adapter, TheKPriorSettlesRunsFromDifferentStartsAtOnePoint) {
+  const ClutchModelParams calib;
+  const auto cmd = baseline_commands();
+  const Eigen::Vector2d t_true = model_event_times(cmd, 0.002, 80, true_clutch(calib));
+  auto run = [&](double prior_s, double& k1_range, double& worst_ms) {
+    double lo = 1e9, hi = -1e9;
+    worst_ms = 0;
+    for (auto [k1, k2, f0] : {std::tuple{0.5, 0.5, 0.9}, {0.5, 2.0, 1.1}, {2.0, 0.5, 1.1}, {2.0, 2.0, 0.9}}) {
+      AdapterParams p;
+      p.identify_f0 = false;
+      p.k_prior_s = prior_s;
+      ClutchModelParams m = calib;
+      AdapterState a = initial_adapter_state(calib);
+      a.u = Eigen::Vector3d(k1, k2, f0);
+      apply_theta0(a, m);
+      for (int s = 0; s < 40; ++s) {
+        ShiftEvidence ev;
+        ev.cmd_pa = cmd;
+        ev.e = model_event_times(cmd, 0.002, 80, m) - t_true;
+        a = adapter_update(a, ev, m, p);
+      }
+      lo = std::min(lo, std::log(a.u[0]));
+      hi = std::max(hi, std::log(a.u[0]));
+      worst_ms = std::max(worst_ms, 1e3 * (model_event_times(cmd, 0.002, 80, m) - t_true).cwiseAbs().maxCoeff());
+    }
+    k1_range = std::exp(hi - lo) - 1;
+  };
+  double free_range = 0, free_ms = 0, prior_range = 0, prior_ms = 0;
+  run(0, free_range, free_ms);
+  run(0.005, prior_range, prior_ms);
+  std::printf("F0 free, 4 starts: K1 range %.0f %% (times within %.2f ms) without a prior, %.0f %% (%.2f ms) with 5 ms/unit\n",
+              100 * free_range, free_ms, 100 * prior_range, prior_ms);
+  EXPECT_LT(prior_range, free_range / 3);
+  EXPECT_LT(prior_ms, 2.0);
 }

@@ -105,3 +105,12 @@ def test_missing_bus_is_named():
     r = subprocess.run([CTL, "--can", "nosuchcan5"], capture_output=True, text=True, timeout=30)
     assert r.returncode == 1
     assert "nosuchcan5" in r.stderr or "no CAN support" in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("args, name", [(["--adapt-window", "0"], "--adapt-window"),
+                                        (["--adapt-window", "many"], "--adapt-window"),
+                                        (["--k-prior", "-0.01"], "--k-prior")])
+def test_bad_adapter_options_are_refused_by_name(args, name):
+    r = subprocess.run([CTL, "--can", "vcan0", *args], capture_output=True, text=True, timeout=30)
+    assert r.returncode != 0
+    assert name in r.stderr, r.stderr

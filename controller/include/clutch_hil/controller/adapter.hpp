@@ -45,6 +45,30 @@ struct AdapterParams {
   // 0: F0 held at the identified value; > 0: the identified value enters the step as a
   // third measurement, its relative error weighed at this many seconds per unit.
   double f0_prior_s = 0;
+  // Beyond the thesis, which steps on the last shift's errors alone: e is the mean, over the
+  // last `window_shifts` shifts, of each shift's error re-evaluated at the current theta0
+  // (the model re-run on that shift's commands against that shift's detected times). The
+  // detected t23 scatters by ~5 ms shift to shift and the two times pin K1 against K2
+  // only weakly (singular values ~125 and ~12 ms per unit on the nominal plant), so one
+  // shift's noise moves theta0 along the weak direction by ~0.4; the window averages it
+  // without the lag of averaging old errors (each is recomputed at the new theta0).
+  // 1: the thesis's last-shift errors. 8 on the plant (campaign, 9 plants x 25 starts):
+  // converged by the detected times 24 or 25 of 25 on every plant (last shift alone: 22-25).
+  int window_shifts = 8;
+  // The same two times leave a weak direction: along it the data move K1 and K2 by ~0.1 per
+  // ms of detection bias, so runs from different initial conditions settle at different
+  // points of one valley. A prior row per K, weight `k_prior_s` seconds per unit of
+  // log(K / K_ref), pins that direction at the point nearest the reference (the factory
+  // calibration) while the strong direction (~10x the weight) stays the data's. 0: none.
+  double k_prior_s = 0;
+  Eigen::Vector2d k_ref{0, 0};           // K1, K2 the prior pulls toward; 0: the state's calibration
+};
+
+// One shift kept for the window: its commands and its detected times (s from the fill start).
+struct WindowShift {
+  std::vector<double> cmd_pa;
+  Eigen::Vector2d t_detected_s{0, 0};
+  double dt_s = 0.002, oil_temp_c = 80;
 };
 
 struct AdapterState {
@@ -62,6 +86,7 @@ struct AdapterState {
   double best_error_s = 1e9;
   std::vector<Eigen::Vector2d> pending;  // errors since the last update (every n shifts)
   Eigen::Vector3i active{0, 0, 0};       // bounds active in the last step
+  std::vector<WindowShift> window;       // the last window_shifts shifts (not stored: refills)
 };
 
 // Settings for detected times with a scatter of their own (the plant's torque feedback):
@@ -84,6 +109,9 @@ struct ShiftEvidence {
   double dt_s = 0.002, oil_temp_c = 80;
   F0Fit f0;                          // this shift's F0 from its inertia phase
 };
+
+// Mean over the window of (model times at `m` - detected times), s.
+Eigen::Vector2d window_error(const std::vector<WindowShift>& w, const ClutchModelParams& m);
 
 // One shift's evidence; updates theta0 every n shifts. `m` is the controller's model,
 // whose K1, K2, F0 are rewritten with the new theta0.
