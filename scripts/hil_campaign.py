@@ -3,20 +3,21 @@
 
     scripts/hil campaign [--manifest FILE] [--plants P1.toml,P2.toml] [--grid 5]
                          [--shifts 30] [--jobs N] [--out DIR] [--build-dir DIR]
+                         [-- CAMPAIGN_RUN_ARGS...]
 
 Each run is one `campaign_run` process (the plant and the controller in one thread, in
 lockstep through the real codec): a plant config and an initial theta0 (K1, K2 scaled
 from the calibration, F0 nominal). The default manifest is the thesis's: a 5 x 5 grid
 of K1, K2 (log-spaced over 0.5x..2x, inside the adapter's physical bounds) on 9 plants
-(nominal, +-10 % of x_max, x_free, K, K_is), plus one calibrated-baseline run per plant
-for the shift-quality comparison. A manifest file holds one run per line, as JSON
+(nominal, +-10 % of x_max, x_free, K, K_is), plus three calibrated-baseline runs per
+plant (noise seeds 1-3) for the shift-quality comparison. A manifest file holds one run per line, as JSON
 ({"plant": "...", "k1": 1.0, "k2": 1.0, "f0": 1.0, "baseline": false, "seed": 1}), so
 the same list can be cut into pieces and spread over many machines: every run is an
 independent job whose JSON result depends on nothing else (see README).
 
 Writes into a new run folder: runs/<n>.json (each run's full result), summary.json
 (machine-readable, per plant: runs, converged, shifts to converge median/max, F0 error,
-converged K1/K2 spread) and report.md (convergence against the thesis's 56 % / 57 %,
+converged K1/K2 and fill-flow spread) and report.md (convergence against the thesis's 56 % / 57 %,
 parameter spread, F0 error, detection errors, quality against the baseline).
 """
 from __future__ import annotations
@@ -40,6 +41,12 @@ DEFAULT_PLANTS = ["plant_rt/config/nominal.toml"] + [
     for s in ("plus", "minus")
 ]
 QUALITY = ["shift_time_s", "fill_delay_s", "torque_dip_nm", "torque_peak_nm", "turbine_flare_radps", "clutch_energy_j"]
+FLOW_DP_PA = 200e3
+# "After learning" is the last this many shifts of every run, pooled: one shift's dip
+# scatters by ~5 N m (sd), so the median of 25 last shifts alone moves by ~1.5 N m between
+# campaigns, as much as the differences it is meant to show.
+LEARNED_SHIFTS = 10
+BASELINE_SEEDS = (1, 2, 3)
 KEYS = {"plant", "k1", "k2", "f0", "baseline", "seed"}
 
 
@@ -56,10 +63,14 @@ def grid(n: int) -> list[float]:
 def default_manifest(plants: list[str], n: int) -> list[dict]:
     runs = []
     for p in plants:
-        runs.append({"plant": p, "k1": 1.0, "k2": 1.0, "f0": 1.0, "baseline": True, "seed": 1})
-        for k1 in grid(n):
-            for k2 in grid(n):
-                runs.append({"plant": p, "k1": k1, "k2": k2, "f0": 1.0, "baseline": False, "seed": 1})
+        # Three baseline runs (noise seeds) per plant: its median dip over 30 shifts alone has
+        # a standard error of ~1 N m, the size of the differences the report compares.
+        for seed in BASELINE_SEEDS:
+            runs.append({"plant": p, "k1": 1.0, "k2": 1.0, "f0": 1.0, "baseline": True, "seed": seed})
+        # A noise seed of its own per run: with one seed for all, every run's first shift
+        # saw the same sensor noise (its dip and flare were one sample, not 25).
+        for i, (k1, k2) in enumerate((k1, k2) for k1 in grid(n) for k2 in grid(n)):
+            runs.append({"plant": p, "k1": k1, "k2": k2, "f0": 1.0, "baseline": False, "seed": 1 + i})
     return runs
 
 
@@ -92,9 +103,9 @@ def read_manifest(path: Path) -> list[dict]:
     return runs
 
 
-def run_one(tool: Path, run: dict, shifts: int) -> dict:
+def run_one(tool: Path, run: dict, shifts: int, tool_args: list[str] = ()) -> dict:
     cmd = [str(tool), "--plant", run["plant"], "--k1", str(run["k1"]), "--k2", str(run["k2"]), "--f0", str(run["f0"]),
-           "--shifts", str(shifts), "--seed", str(run["seed"])]
+           "--shifts", str(shifts), "--seed", str(run["seed"]), *tool_args]
     if run["baseline"]:
         cmd.append("--baseline")
     try:
@@ -140,6 +151,10 @@ def summarise(results: list[dict]) -> dict:
         last = [r["shifts"][-1] for r in conv] if conv else []
         k1 = [s["k1"] for s in last]
         k2 = [s["k2"] for s in last]
+        # What the two event times do determine: the fill flow at the fill's working pressure
+        # drop (K1 dP + K2 sqrt(dP)). K1 and K2 trade along a weak direction; on the nominal
+        # model it is the one that leaves the flow at ~200 kPa unchanged.
+        flow = [a * FLOW_DP_PA + b * FLOW_DP_PA ** 0.5 for a, b in zip(k1, k2)]
         f0_err = [abs(r["shifts"][-1]["f0_n"] - r["plant_f0_n"]) / r["plant_f0_n"] for r in ad if r["shifts"]]
         det23 = [abs(s["det_err_t23_s"]) for r in ad for s in r["shifts"] if s["det_err_t23_s"] is not None]
         det34 = [abs(s["det_err_t34_s"]) for r in ad for s in r["shifts"] if s["det_err_t34_s"] is not None]
@@ -152,6 +167,8 @@ def summarise(results: list[dict]) -> dict:
                     shifts = [s for s in r["shifts"] if not s["aborted"] and s[q] is not None]
                     if shifts and which == "all":
                         v.extend(s[q] for s in shifts)
+                    elif shifts and which == "learned":
+                        v.extend(s[q] for s in shifts[-LEARNED_SHIFTS:])
                     elif shifts:
                         v.append((shifts[0] if which == "first" else shifts[-1])[q])
                 vals[q] = median(v)
@@ -165,13 +182,14 @@ def summarise(results: list[dict]) -> dict:
             "f0_error": {"median": median(f0_err), "max": max(f0_err) if f0_err else None},
             "converged_k1_spread": (max(k1) / min(k1) - 1) if len(k1) > 1 else None,
             "converged_k2_spread": (max(k2) / min(k2) - 1) if len(k2) > 1 else None,
+            "converged_flow_spread": (max(flow) / min(flow) - 1) if len(flow) > 1 else None,
             "detection_abs_error_s": {
                 "t23_p50": median(det23), "t23_p95": sorted(det23)[int(0.95 * len(det23))] if det23 else None,
                 "t34_p50": median(det34), "t34_p95": sorted(det34)[int(0.95 * len(det34))] if det34 else None},
             # The baseline does not learn: every one of its shifts is a sample of it (one
             # shift's dip alone scatters by +-10 N m: the max over the noisy observer).
             "quality": {"baseline": quality(p["baseline"], "all"), "adaptive_first": quality(ad, "first"),
-                        "adaptive_last": quality(ad, "last")},
+                        "adaptive_last": quality(ad, "last"), "adaptive_learned": quality(ad, "learned")},
             "aborted_shifts": sum(s["aborted"] for r in ad for s in r["shifts"]),
             "rejected_frames": sum(r["rejected_frames"] for r in ad + p["baseline"]),
         }
@@ -187,8 +205,10 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float) -> str
              f"{sum(p['runs'] for p in summary.values())} adaptive runs of {shifts} shifts in {wall_s:.0f} s wall. "
              "Converged: |e_t23| and |e_t34| (model minus detected) within 5 ms on 3 consecutive shifts; "
              "'vs truth' applies the same rule to model minus the plant's truth.", "",
-             "| plant | runs | converged | % | vs truth | shifts (median / max) | F0 error median | K1 spread | K2 spread |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             f"Spreads are max / min - 1 over the converged runs; 'flow' is K1 dP + K2 sqrt(dP) at {FLOW_DP_PA / 1e3:.0f} kPa, "
+             "the combination the two times determine.", "",
+             "| plant | runs | converged | % | vs truth | shifts (median / max) | F0 error median | K1 spread | K2 spread | flow spread |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     nom = [p for n, p in summary.items() if n == "nominal"]
     off = [p for n, p in summary.items() if n != "nominal"]
     for name, p in summary.items():
@@ -196,7 +216,7 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float) -> str
         lines.append(f"| {name} | {p['runs']} | {p['converged']} | {pct:.0f} % | {p['converged_against_truth']} | "
                      f"{fmt(p['shifts_to_converge']['median'], spec='.0f')} / {fmt(p['shifts_to_converge']['max'], spec='.0f')} | "
                      f"{fmt(p['f0_error']['median'], 100)} % | {fmt(p['converged_k1_spread'], 100)} % | "
-                     f"{fmt(p['converged_k2_spread'], 100)} % |")
+                     f"{fmt(p['converged_k2_spread'], 100)} % | {fmt(p['converged_flow_spread'], 100)} % |")
     for label, group in (("nominal", nom), ("off-nominal", off)):
         runs = sum(p["runs"] for p in group)
         if runs:
@@ -208,11 +228,13 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float) -> str
         d = p["detection_abs_error_s"]
         lines.append(f"| {name} | {fmt(d['t23_p50'], 1e3)} ms | {fmt(d['t23_p95'], 1e3)} ms | "
                      f"{fmt(d['t34_p50'], 1e3)} ms | {fmt(d['t34_p95'], 1e3)} ms |")
-    lines += ["", "## Shift quality: calibrated baseline (all its shifts), first and last adaptive shift (medians over runs)", "",
+    lines += ["", f"## Shift quality: calibrated baseline (all its shifts), first adaptive shift and last {LEARNED_SHIFTS} "
+              "adaptive shifts (medians over runs)", "",
               "| plant | strategy | shift time s | fill delay s | dip N m | peak N m | flare rad/s | energy J |",
               "|---|---|---|---|---|---|---|---|"]
     for name, p in summary.items():
-        for label, key in (("baseline", "baseline"), ("adaptive, first", "adaptive_first"), ("adaptive, last", "adaptive_last")):
+        for label, key in (("baseline", "baseline"), ("adaptive, first", "adaptive_first"),
+                           (f"adaptive, last {LEARNED_SHIFTS}", "adaptive_learned")):
             q = p["quality"][key]
             lines.append(f"| {name} | {label} | {fmt(q['shift_time_s'], spec='.3f')} | {fmt(q['fill_delay_s'], spec='.3f')} | "
                          f"{fmt(q['torque_dip_nm'])} | {fmt(q['torque_peak_nm'])} | {fmt(q['turbine_flare_radps'])} | "
@@ -231,6 +253,8 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path)
     ap.add_argument("--build-dir", type=Path, default=ROOT / "build/default")
+    ap.add_argument("tool_args", nargs="*", metavar="-- ARG",
+                    help="after --: passed to every campaign_run (e.g. -- --window 1), recorded in summary.json")
     a = ap.parse_args()
     if a.shifts < 1 or a.grid < 1 or a.jobs < 1:
         ap.error("--shifts, --grid and --jobs must be positive")
@@ -270,7 +294,7 @@ def main() -> int:
     results: list[dict] = [None] * len(runs)  # type: ignore[list-item]
     failed = []
     with cf.ThreadPoolExecutor(max_workers=a.jobs) as pool:  # each job is its own process
-        futures = {pool.submit(run_one, tool, r, a.shifts): i for i, r in enumerate(runs)}
+        futures = {pool.submit(run_one, tool, r, a.shifts, a.tool_args): i for i, r in enumerate(runs)}
         done = 0
         for f in cf.as_completed(futures):
             i = futures[f]
@@ -283,7 +307,8 @@ def main() -> int:
     sys.stderr.write("\n")
     wall = (datetime.datetime.now() - start).total_seconds()
     summary = summarise(results)
-    (out / "summary.json").write_text(json.dumps({"shifts_per_run": a.shifts, "wall_s": wall, "failed_runs": len(failed),
+    (out / "summary.json").write_text(json.dumps({"shifts_per_run": a.shifts, "tool_args": a.tool_args, "wall_s": wall,
+                                                  "failed_runs": len(failed),
                                                   "plants": summary}, indent=1) + "\n")
     text = report(summary, failed, a.shifts, wall)
     (out / "report.md").write_text(text)

@@ -52,3 +52,18 @@ def test_bad_manifest_is_refused_with_line_and_key(tmp_path):
     p = campaign(tmp_path, ['{"plant": "plant_rt/config/nominal.toml", "k1": -1}'])
     assert p.returncode == 2 and "k1" in p.stderr
     assert not (tmp_path / "out").exists()  # nothing written for a refused manifest
+
+
+def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
+    lines = ['{"plant": "plant_rt/config/nominal.toml", "k1": 0.5, "k2": 2.0}']
+    # --max-step 0.01: theta0 can move 1 % per update, so after 4 shifts K1 is still ~0.5x.
+    p = campaign(tmp_path, lines, "--", "--max-step", "0.01", "--window", "1")
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["tool_args"] == ["--max-step", "0.01", "--window", "1"]
+    run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
+    assert abs(run["shifts"][-1]["k1"] / 1.76e-10 - 0.5) < 0.5 * 0.05
+    # A flag campaign_run does not know fails each run with its message, not silently.
+    (tmp_path / "b").mkdir()
+    p = campaign(tmp_path / "b", lines, "--", "--no-such-flag")
+    assert p.returncode != 0 and "no-such-flag" in (p.stdout + p.stderr)
