@@ -40,8 +40,8 @@ std::atomic<bool> g_stop{false};
 void on_signal(int) { g_stop = true; }
 
 // The controller's config file: every key declared here, SI numbers; unknown keys and
-// wrong types are errors naming the key.
-void load_config(const std::string& path, ctl::ControllerParams& p) {
+// wrong types are errors naming the key. [adapter] holds the theta0 adapter's settings.
+void load_config(const std::string& path, ctl::ControllerParams& p, ctl::AdapterParams& a) {
   toml::table root;
   try {
     root = toml::parse_file(path);
@@ -87,15 +87,37 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
       {"detector", "onset_shape_ramp", Dim::kTime, &p.onset.shape_ramp_s},
       {"schedule", "shift_speed_base", Dim::kSpeed, &p.shift_speed_base_mps},
       {"schedule", "shift_speed_per_pedal", Dim::kSpeed, &p.shift_speed_per_pedal_mps},  // per unit of pedal
+      {"adapter", "damping", Dim::kDimensionless, &a.damping},    // lambda of (3.26), s^2 per unit^2
+      {"adapter", "max_step", Dim::kDimensionless, &a.max_step},  // per update, relative
+      {"adapter", "k_prior", Dim::kTime, &a.k_prior_s},           // s per unit of log K; 0: none
   };
   for (const auto& [section, node] : root) {
     const toml::table* t = node.as_table();
     if (!t) throw std::runtime_error(fmt::format("{}: '{}' must be a [section]", path, section.str()));
     for (const auto& [key, value] : *t) {
       const std::string s(section.str()), k(key.str());
+      const int line = static_cast<int>(value.source().begin.line);
+      if (s == "adapter" && k == "jacobian") {
+        const auto m = value.value<std::string>();
+        if (!m || (*m != "kalman" && *m != "rls" && *m != "lms"))
+          throw std::runtime_error(fmt::format("{}:{}: adapter.jacobian must be \"kalman\", \"rls\" or \"lms\"", path, line));
+        a.jacobian.method = *m == "rls" ? ctl::JacobianMethod::kRls : *m == "lms" ? ctl::JacobianMethod::kLms : ctl::JacobianMethod::kKalman;
+        continue;
+      }
+      int* count = s == "adapter" && k == "every_n_shifts" ? &a.every_n_shifts
+                   : s == "adapter" && k == "window_shifts" ? &a.window_shifts
+                                                            : nullptr;
+      if (count) {
+        const auto n = value.value_exact<int64_t>();
+        if (!n || *n < 1 || *n > 100)
+          throw std::runtime_error(fmt::format("{}:{}: {}.{} must be a whole number of shifts from 1 to 100", path, line, s, k));
+        *count = static_cast<int>(*n);
+        continue;
+      }
       bool* flag = s == "strategy" && k == "adaptive"                ? &p.shaper.adaptive
                    : s == "detector" && k == "driveline_observer"  ? &p.use_driveline_observer
                    : s == "detector" && k == "t34_from_breakaway" ? &p.t34_from_breakaway
+                   : s == "adapter" && k == "identify_f0"         ? &a.identify_f0
                                                                    : nullptr;
       if (flag) {
         if (!value.is_boolean()) throw std::runtime_error(fmt::format("{}: {}.{} must be true or false", path, s, k));
@@ -129,6 +151,7 @@ void load_config(const std::string& path, ctl::ControllerParams& p) {
     }
   }
   if (p.model.x_free_m >= p.model.x_max_m) throw std::runtime_error(fmt::format("{}: model.x_free must be less than model.x_max", path));
+  if (!(a.max_step > 0)) throw std::runtime_error(fmt::format("{}: adapter.max_step must be positive", path));
   if (p.onset.shape_tc_s > 0 && !(p.onset.shape_ramp_s > 0))
     throw std::runtime_error(fmt::format("{}: detector.onset_shape_ramp must be positive while detector.onset_shape_tc is", path));
 }
@@ -190,16 +213,21 @@ int main(int argc, char** argv) {
                "the plant waits for each answer: time is the plant's alone (frame ages judged in plant time, no "
                "wall-clock watchdog); also for replaying a lockstep run's log");
   app.add_flag("--no-adapt", no_adapt, "keep theta0 (K1, K2, F0) fixed; theta1 still learns");
-  app.add_option("--adapt-every", adapt_every, "update theta0 every N shifts")->check(CLI::PositiveNumber);
-  app.add_option("--jacobian", jacobian_method, "Jacobian learner")->check(CLI::IsMember({"kalman", "rls", "lms"}));
+  // The adapter's settings come from [adapter] in --config; these flags, when given, win.
   ctl::AdapterParams adapt;
-  app.add_option("--adapt-window", adapt.window_shifts,
+  int adapt_window = adapt.window_shifts;
+  double k_prior_s = adapt.k_prior_s;
+  app.add_option("--adapt-every", adapt_every, "update theta0 every N shifts (adapter.every_n_shifts)")
+      ->check(CLI::Range(1, 100));
+  app.add_option("--jacobian", jacobian_method, "Jacobian learner (adapter.jacobian)")
+      ->check(CLI::IsMember({"kalman", "rls", "lms"}));
+  app.add_option("--adapt-window", adapt_window,
                  "theta0 steps on the mean error of the last N shifts, each re-evaluated at the current theta0 (1: the "
-                 "last shift's, as the thesis)")
+                 "last shift's, as the thesis; adapter.window_shifts)")
       ->check(CLI::Range(1, 100))
       ->capture_default_str();
-  app.add_option("--k-prior", adapt.k_prior_s, "K1, K2 pulled toward the calibration, s per unit of log (0: none)")
-      ->check(CLI::NonNegativeNumber)
+  app.add_option("--k-prior", k_prior_s, "K1, K2 pulled toward the calibration, s per unit of log (0: none; adapter.k_prior)")
+      ->check(CLI::Range(0.0, 10.0))
       ->capture_default_str();
   app.add_option("--duration", duration_s, "stop after this much plant time, s (0: when the plant says done)");
   app.add_option("--idle-timeout", idle_timeout_s, "stop when no plant period arrives for this long, s (0: never)");
@@ -209,7 +237,14 @@ int main(int argc, char** argv) {
   std::unique_ptr<proto::Transport> bus;
   std::unique_ptr<lcm::LCM> lcm;
   try {
-    if (!config_path.empty()) load_config(config_path, params);
+    if (!config_path.empty()) load_config(config_path, params, adapt);
+    if (app.count("--adapt-every")) adapt.every_n_shifts = adapt_every;
+    if (app.count("--adapt-window")) adapt.window_shifts = adapt_window;
+    if (app.count("--k-prior")) adapt.k_prior_s = k_prior_s;
+    if (app.count("--jacobian"))
+      adapt.jacobian.method = jacobian_method == "rls"   ? ctl::JacobianMethod::kRls
+                              : jacobian_method == "lms" ? ctl::JacobianMethod::kLms
+                                                         : ctl::JacobianMethod::kKalman;
     if (baseline) params.shaper.adaptive = false;
     bus = proto::open_transport(can_spec);
     if (!lcm_url.empty()) {
@@ -224,10 +259,6 @@ int main(int argc, char** argv) {
   std::signal(SIGTERM, on_signal);
 
   ctl::ControllerState state = ctl::initial_controller_state(params, 0);
-  adapt.every_n_shifts = adapt_every;
-  adapt.jacobian.method = jacobian_method == "rls" ? ctl::JacobianMethod::kRls
-                          : jacobian_method == "lms" ? ctl::JacobianMethod::kLms
-                                                     : ctl::JacobianMethod::kKalman;
   ctl::AdapterState adapter = ctl::initial_adapter_state(params.model);
   int64_t learned_shifts = 0, version = 0;
   if (!store_path.empty()) {
@@ -345,7 +376,9 @@ int main(int argc, char** argv) {
               rec.active_bounds[i] = static_cast<int8_t>(adapter.active[i]);
               for (int r = 0; r < 2; ++r) rec.jacobian[r][i] = adapter.jac.j(r, i);
             }
-            rec.method = jacobian_method;
+            rec.method = adapt.jacobian.method == ctl::JacobianMethod::kRls   ? "rls"
+                         : adapt.jacobian.method == ctl::JacobianMethod::kLms ? "lms"
+                                                                              : "kalman";
             rec.jacobian_reset = adapter.resets != before.resets;
             lcm->publish("ADAPTATION", &rec);
           }

@@ -19,7 +19,7 @@ PLANT = str(BUILD / "plant_rt" / "plant_rt")
 CTL = str(BUILD / "controller" / "controller")
 
 
-def hil_run(bus, tmp_path, store, shifts=2, tag="a"):
+def hil_run(bus, tmp_path, store, shifts=2, tag="a", ctl_args=()):
     cfg = tmp_path / "plant.toml"
     cfg.write_text(f"[sequence]\nrepetitions = {shifts}\n")
     log = tmp_path / f"{tag}.lcmlog"
@@ -27,7 +27,7 @@ def hil_run(bus, tmp_path, store, shifts=2, tag="a"):
                              text=True)
     time.sleep(0.2)
     ctl = subprocess.run([CTL, "--can", bus, "--lockstep", "--store", str(store), "--lcm", f"file://{log}?mode=w",
-                          "--idle-timeout", "10"], capture_output=True, text=True, timeout=300)
+                          "--idle-timeout", "10", *ctl_args], capture_output=True, text=True, timeout=300)
     _, perr = plant.communicate(timeout=300)
     assert plant.returncode == 0, perr
     assert ctl.returncode == 0, ctl.stderr
@@ -65,6 +65,22 @@ def test_a_corrupt_learned_state_is_refused_and_kept_aside(hub, tmp_path):
     assert "learned-state" in store.read_text() and "00000000" not in store.read_text()
 
 
+def adaptation_methods(log):
+    return [adaptation_record_t.decode(e.data).method for e in lcm.EventLog(str(log), "r") if e.channel == "ADAPTATION"]
+
+
+def test_the_adapter_is_configured_by_its_section_and_a_flag_wins(hub, tmp_path):
+    cfg = tmp_path / "ctl.toml"
+    cfg.write_text('[adapter]\njacobian = "rls"\nwindow_shifts = 4\nk_prior = "0 ms"\n')
+    _, _, log = hil_run(hub, tmp_path, tmp_path / "s1.json", shifts=1, tag="rls", ctl_args=("--config", str(cfg)))
+    methods = adaptation_methods(log)
+    assert methods and set(methods) == {"rls"}, methods
+    _, _, log = hil_run(hub, tmp_path, tmp_path / "s2.json", shifts=1, tag="lms",
+                        ctl_args=("--config", str(cfg), "--jacobian", "lms"))
+    methods = adaptation_methods(log)
+    assert methods and set(methods) == {"lms"}, methods
+
+
 def test_controller_config_takes_units(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[shaper]\nbaseline_stroke_pressure = "20.3 psi"\nbaseline_boost = "100 ms"\nboost_end_x_fraction = "5 %"\n'
@@ -91,6 +107,12 @@ def test_controller_config_takes_units(tmp_path):
     ("[shaper]\nboost_end_x_fraction = \"5 ms\"\n", "'ms' is a time (s), but shaper.boost_end_x_fraction is a fraction"),
     ("[detector]\ndriveline_observer = 1\n", "detector.driveline_observer must be true or false"),
     ("[detector]\nonset_shape_ramp = \"0 ms\"\n", "detector.onset_shape_ramp must be positive while detector.onset_shape_tc is"),
+    ("[adapter]\njacobian = \"newton\"\n", 'adapter.jacobian must be "kalman", "rls" or "lms"'),
+    ("[adapter]\nwindow_shifts = 0\n", "adapter.window_shifts must be a whole number of shifts from 1 to 100"),
+    ("[adapter]\nevery_n_shifts = 2.5\n", "adapter.every_n_shifts must be a whole number of shifts from 1 to 100"),
+    ("[adapter]\nk_prior = \"5 psi\"\n", "'psi' is a pressure (Pa), but adapter.k_prior is a time (s)"),
+    ("[adapter]\nmax_step = 0\n", "adapter.max_step must be positive"),
+    ("[adapter]\nidentify_f0 = \"yes\"\n", "adapter.identify_f0 must be true or false"),
 ])
 def test_bad_controller_config_is_refused(tmp_path, text, message):
     cfg = tmp_path / "c.toml"
