@@ -72,6 +72,11 @@ ClutchModelParams with_theta0(const AdapterState& a, const ClutchModelParams& m)
   apply_theta0(a, out);
   return out;
 }
+// log(K_i / K_ref,i): what the K prior's row i weighs.
+double log_k_over_ref(const AdapterState& a, const AdapterParams& p, int i) {
+  const double ref = p.k_ref[i] > 0 ? p.k_ref[i] : a.calibration[i];
+  return std::log(a.u[i] * a.calibration[i] / ref);
+}
 }  // namespace
 
 AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, ClutchModelParams& m, const AdapterParams& p) {
@@ -145,9 +150,8 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
       // k_prior_s * log(K (u + du) / K_ref), linearised in du.
       const Eigen::Index r0 = A.rows() - 2;
       for (int i = 0; i < 2; ++i) {
-        const double ref = p.k_ref[i] > 0 ? p.k_ref[i] : a.calibration[i];
         A(r0 + i, i) = p.k_prior_s / a.u[i];
-        b[r0 + i] = -p.k_prior_s * std::log(a.u[i] * a.calibration[i] / ref);
+        b[r0 + i] = -p.k_prior_s * log_k_over_ref(a, p, i);
       }
     }
     // The identified F0 as a third measurement: a row weighing its relative error against
@@ -169,7 +173,9 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
       // further from them than now is halved (a backtracking line search).
       Eigen::Vector3d step = r.x;
       if (p.line_search && !ev.cmd_pa.empty()) {
-        const Eigen::Vector2d t_meas = model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, with_theta0(a, m)) - e;
+        const Eigen::Vector2d t_meas =
+            windowed ? Eigen::Vector2d::Zero()
+                     : Eigen::Vector2d(model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, with_theta0(a, m)) - e);
         // The objective the step minimises, without its damping: the timing errors (the
         // window's, or this shift's) and the K prior.
         auto cost = [&](const AdapterState& s) {
@@ -177,10 +183,7 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
           double c = (windowed ? window_error(a.window, ms)
                                : Eigen::Vector2d(model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, ms) - t_meas))
                          .squaredNorm();
-          for (int i = 0; i < 2 && k_prior; ++i) {
-            const double ref = p.k_ref[i] > 0 ? p.k_ref[i] : s.calibration[i];
-            c += std::pow(p.k_prior_s * std::log(s.u[i] * s.calibration[i] / ref), 2);
-          }
+          for (int i = 0; i < 2 && k_prior; ++i) c += std::pow(p.k_prior_s * log_k_over_ref(s, p, i), 2);
           return c;
         };
         const double now = cost(a);

@@ -9,7 +9,9 @@
 // command history, and is re-initialised the same way when adaptation stalls.
 // Beyond the thesis (which left F0 unidentified): F0 from each shift's inertia phase
 // (f0_identification.hpp), averaged over shifts; once identified, F0 is held out of the
-// bounded least-squares step, which then moves K1 and K2 alone.
+// bounded least-squares step, which then moves K1 and K2 alone. Also beyond it: e is the
+// mean over a window of recent shifts, each re-evaluated at the current theta0
+// (window_shifts), and an optional prior row pulls K1, K2 toward the calibration (k_prior_s).
 #pragma once
 #include <Eigen/Dense>
 #include <vector>
