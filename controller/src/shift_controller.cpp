@@ -61,7 +61,11 @@ void finish(ControllerState& s, const ControllerInputs& in, bool aborted, const 
   m.abort_reason = why;
   m.t23_hat_s = s.est.t23_s < 0 ? -1 : s.est.t23_s - m.start_s;
   m.t34_hat_s = s.est.t34_s < 0 ? -1 : s.est.t34_s - m.start_s;
-  m.t23_s = s.detector.t23_s < 0 ? -1 : s.detector.t23_s - m.start_s;
+  m.t23_declared_s = s.detector.t23_s < 0 ? -1 : s.detector.t23_s - m.start_s;
+  // The record's t23 is the refined onset where there is one (onset_glr.hpp); the control
+  // acted on the declared one.
+  m.t23_s = s.detector.t23_s >= 0 && s.onset.refined_s >= 0 ? s.onset.refined_s - p.onset.refine_lag_s - m.start_s
+                                                             : m.t23_declared_s;
   m.t34_s = s.detector.t34_s < 0 ? -1 : s.detector.t34_s - m.start_s;
   m.boost_time_s = s.shaper.boost_end_s < 0 ? in.t_s - m.start_s : s.shaper.boost_end_s - m.start_s;
   m.stroke_pressure_pa = s.shaper.p_s_cmd_pa;
@@ -177,8 +181,9 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       s.driveline = s.driveline.initialised
                         ? driveline_observer_step(s.driveline, oi, s.phase == Phase::kIdle, dt, p.driveline, p.observer)
                         : driveline_observer_init(oi, p.driveline, p.observer);
-      // Through the fill, until t23 is found, the zero-torque twin feeds the onset test.
-      if (shifting(s.phase) && s.zero_torque.initialised && s.detector.t23_s < 0) {
+      // Through the fill, until t23 is found (and refined), the zero-torque twin feeds the
+      // onset test.
+      if (shifting(s.phase) && s.zero_torque.initialised && (s.detector.t23_s < 0 || onset_glr_refining(s.onset, p.onset))) {
         s.zero_torque = driveline_observer_step(s.zero_torque, oi, true, dt, p.driveline, p.observer);
         if (in.t_s - s.current.start_s >= p.tare_window_s) onset_glr_add(s.onset, in.t_s, s.zero_torque, p.onset);
       }
@@ -307,6 +312,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       // early (the torque phase began on it), releasing the off-going clutch on time alone
       // would leave the engine with neither (flare); max_shift_s bounds the wait.
       if (s.detector.t23_s >= 0 && (frac >= 1.0 || s.onc_torque_est_nm >= 0.95 * tt)) {
+        onset_glr_refine_now(s.onset, p.onset);  // the zero-torque twin stops with 1st gear
         s.phase = Phase::kInertia;
         s.phase_start_s = in.t_s;
         s.t_inertia_start_s = in.t_s;

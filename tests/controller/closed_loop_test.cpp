@@ -140,16 +140,20 @@ TEST(ClosedLoop, F0AndStrokePressureLearnedOnPlantsWithAnotherF0) {
     const auto& c = cfg.plant.onc;
     const double p_s_true = true_stroke_pressure_pa(c);
     ASSERT_EQ(r.shifts.size(), 10u);
-    double worst_fit = 0;
+    double worst_fit = 0, sq = 0;
     for (size_t i = 0; i < r.shifts.size(); ++i) {
       const auto& f = r.shifts[i].summary.f0_fit;
       ASSERT_TRUE(f.ok) << "shift " << i << ": " << f.why;
       worst_fit = std::max(worst_fit, std::abs(f.f0_n - c.f0_n) / c.f0_n);
+      sq += std::pow((f.f0_n - c.f0_n) / c.f0_n, 2);
       std::printf("F0 x%.1f shift %zu: F0 fit %.0f N (plant %.0f, %+.1f %%), learned P_s %.1f kPa (plant %.1f, %+.2f %%)\n",
                   scale, i, f.f0_n, c.f0_n, 100 * (f.f0_n - c.f0_n) / c.f0_n, learned[i] / 1e3, p_s_true / 1e3,
                   100 * (learned[i] - p_s_true) / p_s_true);
     }
-    EXPECT_LT(worst_fit, 0.06);
+    // One shift's fit scatters (rms 0.9-2.5 % over 11 plants): the rms of the ten, and the
+    // worst within ~3 sigma of it; the adapter uses their average (next).
+    EXPECT_LT(std::sqrt(sq / static_cast<double>(r.shifts.size())), 0.03);
+    EXPECT_LT(worst_fit, 0.08);
     ASSERT_FALSE(log.empty());
     const double f0_model = log.back().u[2] * log.back().calibration[2];
     EXPECT_LT(std::abs(f0_model - c.f0_n) / c.f0_n, 0.05) << f0_model;

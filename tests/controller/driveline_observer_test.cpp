@@ -143,27 +143,39 @@ Eigen::Matrix<double, 5, 1> white_innovation(const Eigen::LLT<Eigen::Matrix<doub
   return chol.matrixL() * n;
 }
 
-// Median |onset error| of the test p over 40 white-noise runs in which `signature` (scaled
-// by `amplitude`) has its first effect at sample 40 (so the torque starts at sample 39).
-double median_onset_error(DrivelineObserverState h0, const DrivelineCalibration& cal, const OnsetGlrParams& p,
-                          const std::vector<OnsetGlrState::Meas>& signature, double amplitude) {
+// |onset error| of the test p, sorted, over `runs` white-noise runs in which `signature`
+// (scaled by `amplitude`) has its first effect at sample 40 (so the torque starts at sample
+// 39): the declared onset, or (refined) the onset found again after the declaration, for
+// which the signature must reach past the declaration by the refinement's span and window.
+std::vector<double> onset_errors(DrivelineObserverState h0, const DrivelineCalibration& cal, const OnsetGlrParams& p,
+                                 const std::vector<OnsetGlrState::Meas>& signature, double amplitude, bool refined,
+                                 int runs = 40, int samples_after_onset = 1 << 20) {
   const Eigen::LLT<Eigen::Matrix<double, 5, 5>> chol(h0.innovation_cov);
   std::vector<double> errors;
-  for (uint64_t seed = 1; seed <= 40; ++seed) {
+  for (uint64_t seed = 1; seed <= static_cast<uint64_t>(runs); ++seed) {
     std::mt19937_64 rng(seed);
     std::normal_distribution<double> unit(0.0, 1.0);
     OnsetGlrState g = onset_glr_start(h0, cal, kDt, p);
     const double t0 = 100.0, onset = t0 + 39 * kDt;
-    for (int i = 0; i < 120 && !g.detected; ++i) {
+    const int end = 40 + std::min(static_cast<int>(signature.size()), samples_after_onset);
+    for (int i = 0; i < end; ++i) {
+      if (refined ? g.refined_s >= 0 : g.detected) break;
       h0.innovation = white_innovation(chol, rng, unit);
       if (i >= 40) h0.innovation += amplitude * signature[static_cast<size_t>(i - 40)];
       onset_glr_add(g, t0 + i * kDt, h0, p);
     }
-    EXPECT_TRUE(g.detected) << "amplitude " << amplitude << " seed " << seed;
-    errors.push_back(std::abs(g.onset_s - onset));
+    if (refined) onset_glr_refine_now(g, p);  // the samples end, as the torque phase does
+    EXPECT_TRUE(refined ? g.refined_s >= 0 : g.detected) << "amplitude " << amplitude << " seed " << seed;
+    errors.push_back(std::abs((refined ? g.refined_s : g.onset_s) - onset));
   }
   std::sort(errors.begin(), errors.end());
-  return errors[errors.size() / 2];
+  return errors;
+}
+
+double median_onset_error(DrivelineObserverState h0, const DrivelineCalibration& cal, const OnsetGlrParams& p,
+                          const std::vector<OnsetGlrState::Meas>& signature, double amplitude) {
+  const auto e = onset_errors(h0, cal, p, signature, amplitude, false);
+  return e[e.size() / 2];
 }
 }  // namespace
 
@@ -205,6 +217,33 @@ TEST(OnsetGlr, ACalibratedShapeLocatesTheOnsetBetterThanAFreeStepAndRamp) {
   std::printf("onset of the fill's shape in white innovations, |error| p50: shape %.1f ms, step + ramp %.1f ms (40 runs)\n",
               1e3 * with_shape, 1e3 * with_step_ramp);
   EXPECT_LT(with_shape, with_step_ramp);
+}
+
+// At the declaration the candidates near the onset have seen only the samples since, and
+// the noise places the maximum early or late. In the controller the zero-torque filter's
+// samples end with the torque phase, ~50 ms after the contact; found again then, among the
+// candidates near the declared onset, each on at most the shape's window after it, the onset
+// is closer (on the plant: campaign-like learning runs, t23 p95 13 -> 7-8 ms against the
+// truth). Were the samples to run on much longer, later candidates would gain (printed).
+TEST(OnsetGlr, TheOnsetFoundAgainWhenTheSamplesEndIsCloser) {
+  const DrivelineCalibration cal;
+  const DrivelineObserverParams op;
+  DrivelineObserverState h0 = settled_zero_torque_observer(cal, op);
+  const OnsetGlrParams p;  // the default: the calibrated shape, refinement on
+  ASSERT_GT(p.refine_span_s, 0);
+  OnsetGlrParams longer = p;
+  longer.window = 120;
+  const OnsetGlrState reference = onset_glr_start(h0, cal, kDt, longer);
+  auto at = [](const std::vector<double>& e, double f) { return 1e3 * e[static_cast<size_t>(f * (e.size() - 1))]; };
+  const int torque_phase = 25;  // samples from the onset to the end of the torque phase
+  const auto declared = onset_errors(h0, cal, p, reference.shape, 9.0, false, 100, torque_phase);
+  const auto refined = onset_errors(h0, cal, p, reference.shape, 9.0, true, 100, torque_phase);
+  const auto long_run = onset_errors(h0, cal, p, reference.shape, 9.0, true, 100);
+  std::printf("onset of the fill's shape in white innovations, |error| p50 / p90: declared %.1f / %.1f ms, found again "
+              "when the samples end 50 ms after the onset %.1f / %.1f ms, with them running on %.1f / %.1f ms (100 runs)\n",
+              at(declared, 0.5), at(declared, 0.9), at(refined, 0.5), at(refined, 0.9), at(long_run, 0.5), at(long_run, 0.9));
+  EXPECT_LT(at(refined, 0.5), at(declared, 0.5));
+  EXPECT_LT(at(refined, 0.9), at(declared, 0.9));
 }
 
 TEST(OnsetGlr, NoiseAloneRarelyPassesTheThreshold) {

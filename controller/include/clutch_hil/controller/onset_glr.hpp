@@ -33,6 +33,10 @@
 // says. And the driveline's lag (the shaft mode, the converter) is in g, not in a
 // calibrated constant.
 //
+// The declared onset is what the control acts on. For the shift's record (the adapter's
+// evidence, the fill delay) the onset is found again when the torque phase ends, among the
+// candidates near the declared one, with the samples that came after the declaration.
+//
 // Pure functions of explicit state; the caller owns the zero-torque observer.
 #pragma once
 #include <vector>
@@ -57,6 +61,14 @@ struct OnsetGlrParams {
   // read off the plant's clutch torque after contact; shape_tc_s = 0: the free step + ramp.
   double shape_tc_s = 0.006;
   double shape_ramp_s = 0.045;
+  // After the declaration, for the shift's record (the adapter's evidence), the onset is
+  // found again among the candidates within refine_span_s of the declared one, each on the
+  // `window` samples after it (onset_glr.cpp says why). At the declaration the candidates
+  // near the contact have seen only the 20-40 ms since and the noise places the maximum
+  // early: campaign t23 errors below -9 ms were all such, none a false alarm. Shape mode
+  // only; 0: off.
+  double refine_span_s = 0.020;
+  double refine_lag_s = 0.004;   // the refined onset's calibrated lateness, as lag_s
 };
 
 struct OnsetGlrState {
@@ -73,12 +85,19 @@ struct OnsetGlrState {
   bool ready = false;
   double onset_s = -1, slope_nmps = 0, step_nm = 0, llr = 0;  // best onset so far
   bool detected = false;
+  double refined_s = -1;         // the onset found again after the declaration (-1: not yet)
 };
 
 // From the zero-torque observer at the start of the shift (after at least one step).
 OnsetGlrState onset_glr_start(const DrivelineObserverState& zero_torque, const DrivelineCalibration& cal, double dt_s,
                               const OnsetGlrParams& p);
 // Adds the zero-torque observer's innovation at t; updates the best onset and `detected`.
+// Once detected, the onset is kept and the samples go to the refinement, which sets
+// refined_s when every candidate has its full window.
 void onset_glr_add(OnsetGlrState& s, double t_s, const DrivelineObserverState& zero_torque, const OnsetGlrParams& p);
+// Whether the caller should keep feeding samples (detected, refinement on and not done).
+bool onset_glr_refining(const OnsetGlrState& s, const OnsetGlrParams& p);
+// The samples end (the torque phase is over): refine on what there is.
+void onset_glr_refine_now(OnsetGlrState& s, const OnsetGlrParams& p);
 
 }  // namespace clutch_hil::controller
