@@ -124,9 +124,7 @@ size_t best_of(const std::vector<Fit>& fits) {
     if (fits[i].llr > fits[b].llr) b = i;
   return b;
 }
-}  // namespace
 
-namespace {
 // Candidates within the span of the declared onset, each on at most the window of samples
 // after it that the shape describes, up to the last sample (now: the torque phase is over;
 // else once the last candidate has its whole window, ~70 ms after the declared onset).
