@@ -139,6 +139,7 @@ TEST(Adapter, NoiseRobustSettingsAverageNoisyDetections) {
   };
   AdapterParams thesis;
   thesis.window_shifts = 1;  // the last shift's errors, as the thesis
+  thesis.k_prior_s = 0;
   const double full = final_error(thesis), robust = final_error(noise_robust(thesis));
   std::printf("15 ms detection noise, 40 shifts: model vs truth %.1f ms with the thesis's settings, %.1f ms noise-robust\n",
               full * 1e3, robust * 1e3);
@@ -173,6 +174,7 @@ Spread spread_of(const AdapterParams& p) {
 TEST(Adapter, AWindowOfShiftsAveragesTheDetectionNoise) {
   AdapterParams last;
   last.window_shifts = 1;
+  last.k_prior_s = 0;  // the window alone (the truth here is far from the calibration)
   AdapterParams window = last;
   window.window_shifts = 8;
   const Spread a = spread_of(last), b = spread_of(window);

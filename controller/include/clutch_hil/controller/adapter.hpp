@@ -61,8 +61,12 @@ struct AdapterParams {
   // ms of detection bias, so runs from different initial conditions settle at different
   // points of one valley. A prior row per K, weight `k_prior_s` seconds per unit of
   // log(K / K_ref), pins that direction at the point nearest the reference (the factory
-  // calibration) while the strong direction (~10x the weight) stays the data's. 0: none.
-  double k_prior_s = 0;
+  // calibration) while the strong direction (~125 ms per unit) stays the data's. 0: none.
+  // 5 ms/unit (campaign, 9 plants x 25 starts, with t23 refined for the record): converged
+  // 225/225 as without it, K1 spread (max/min - 1) 33-118 % against 75-315 %, K2 18-50 %
+  // against 29-122 %. Before the refinement the same weight cost convergence (x_free -10 %
+  // 20/25); 10 ms/unit and more still do (x_max +10 % 19/25 at 10, 12/25 at 20).
+  double k_prior_s = 0.005;
   Eigen::Vector2d k_ref{0, 0};           // K1, K2 the prior pulls toward; 0: the state's calibration
 };
 
