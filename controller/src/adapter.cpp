@@ -60,13 +60,14 @@ AdapterParams noise_robust(AdapterParams p) {
   return p;
 }
 
+namespace {
+// Mean over the window of (model times at `m` - detected times), s.
 Eigen::Vector2d window_error(const std::vector<WindowShift>& w, const ClutchModelParams& m) {
   Eigen::Vector2d e = Eigen::Vector2d::Zero();
   for (const auto& s : w) e += model_event_times(s.cmd_pa, s.dt_s, s.oil_temp_c, m) - s.t_detected_s;
   return w.empty() ? e : Eigen::Vector2d(e / static_cast<double>(w.size()));
 }
 
-namespace {
 ClutchModelParams with_theta0(const AdapterState& a, const ClutchModelParams& m) {
   ClutchModelParams out = m;
   apply_theta0(a, out);
@@ -94,11 +95,15 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
     apply_theta0(a, m);
     return a;
   }
+  // The error to fit: the window's, re-evaluated now, or the mean of the n shifts'.
   Eigen::Vector2d e = Eigen::Vector2d::Zero();
-  for (const auto& v : a.pending) e += v;
-  e /= static_cast<double>(a.pending.size());
+  if (windowed) {
+    e = window_error(a.window, with_theta0(a, m));
+  } else {
+    for (const auto& v : a.pending) e += v;
+    e /= static_cast<double>(a.pending.size());
+  }
   a.pending.clear();
-  if (windowed) e = window_error(a.window, with_theta0(a, m));
 
   const double err = e.cwiseAbs().maxCoeff();
   if (!a.jacobian_ready) {

@@ -2,6 +2,16 @@
 
 namespace clutch_hil::controller {
 
+const char* to_string(JacobianMethod m) {
+  return m == JacobianMethod::kRls ? "rls" : m == JacobianMethod::kLms ? "lms" : "kalman";
+}
+
+std::optional<JacobianMethod> jacobian_method_named(std::string_view name) {
+  for (auto m : {JacobianMethod::kKalman, JacobianMethod::kRls, JacobianMethod::kLms})
+    if (name == to_string(m)) return m;
+  return std::nullopt;
+}
+
 JacobianState init_jacobian(const Eigen::Matrix<double, 2, 3>& j0, const JacobianParams& p) {
   JacobianState s;
   s.j = j0;

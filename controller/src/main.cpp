@@ -98,10 +98,10 @@ void load_config(const std::string& path, ctl::ControllerParams& p, ctl::Adapter
       const std::string s(section.str()), k(key.str());
       const int line = static_cast<int>(value.source().begin.line);
       if (s == "adapter" && k == "jacobian") {
-        const auto m = value.value<std::string>();
-        if (!m || (*m != "kalman" && *m != "rls" && *m != "lms"))
-          throw std::runtime_error(fmt::format("{}:{}: adapter.jacobian must be \"kalman\", \"rls\" or \"lms\"", path, line));
-        a.jacobian.method = *m == "rls" ? ctl::JacobianMethod::kRls : *m == "lms" ? ctl::JacobianMethod::kLms : ctl::JacobianMethod::kKalman;
+        const auto name = value.value<std::string>();
+        const auto m = name ? ctl::jacobian_method_named(*name) : std::nullopt;
+        if (!m) throw std::runtime_error(fmt::format("{}:{}: adapter.jacobian must be \"kalman\", \"rls\" or \"lms\"", path, line));
+        a.jacobian.method = *m;
         continue;
       }
       int* count = s == "adapter" && k == "every_n_shifts" ? &a.every_n_shifts
@@ -241,10 +241,7 @@ int main(int argc, char** argv) {
     if (app.count("--adapt-every")) adapt.every_n_shifts = adapt_every;
     if (app.count("--adapt-window")) adapt.window_shifts = adapt_window;
     if (app.count("--k-prior")) adapt.k_prior_s = k_prior_s;
-    if (app.count("--jacobian"))
-      adapt.jacobian.method = jacobian_method == "rls"   ? ctl::JacobianMethod::kRls
-                              : jacobian_method == "lms" ? ctl::JacobianMethod::kLms
-                                                         : ctl::JacobianMethod::kKalman;
+    if (app.count("--jacobian")) adapt.jacobian.method = *ctl::jacobian_method_named(jacobian_method);
     if (baseline) params.shaper.adaptive = false;
     bus = proto::open_transport(can_spec);
     if (!lcm_url.empty()) {
@@ -376,9 +373,7 @@ int main(int argc, char** argv) {
               rec.active_bounds[i] = static_cast<int8_t>(adapter.active[i]);
               for (int r = 0; r < 2; ++r) rec.jacobian[r][i] = adapter.jac.j(r, i);
             }
-            rec.method = adapt.jacobian.method == ctl::JacobianMethod::kRls   ? "rls"
-                         : adapt.jacobian.method == ctl::JacobianMethod::kLms ? "lms"
-                                                                              : "kalman";
+            rec.method = ctl::to_string(adapt.jacobian.method);
             rec.jacobian_reset = adapter.resets != before.resets;
             lcm->publish("ADAPTATION", &rec);
           }

@@ -102,9 +102,7 @@ int main(int argc, char** argv) {
     // the calibration.
     if (robust) adapter = noise_robust(adapter);
     if (hold_f0) adapter.lo[2] = adapter.hi[2] = 1.0;
-    adapter.jacobian.method = jacobian == "rls"   ? controller::JacobianMethod::kRls
-                              : jacobian == "lms" ? controller::JacobianMethod::kLms
-                                                  : controller::JacobianMethod::kKalman;
+    adapter.jacobian.method = *controller::jacobian_method_named(jacobian);
     cfg.after_shift = harness::learning_hook(adapter, &log);
   }
   harness::ClosedLoopResult res;
@@ -150,6 +148,9 @@ int main(int argc, char** argv) {
     j["e_true_t23_s"] = num(tt23);
     j["e_true_t34_s"] = num(tt34);
     j["det_err_t23_s"] = num(m.t23_s >= 0 && s.truth.t23_s >= 0 ? s.det_err_t23_s : nan);
+    // The onset the control acted on (det_err_t23_s is the refined one, the adapter's).
+    j["det_err_t23_declared_s"] =
+        num(m.t23_declared_s >= 0 && s.truth.t23_s >= 0 ? m.start_s + m.t23_declared_s - s.truth.t23_s : nan);
     j["det_err_t34_s"] = num(m.t34_s >= 0 && s.truth.t34_s >= 0 ? s.det_err_t34_s : nan);
     j["stroke_pressure_pa"] = m.stroke_pressure_pa;
     j["shift_time_s"] = num(m.shift_time_s);

@@ -116,9 +116,6 @@ struct ShiftEvidence {
   F0Fit f0;                          // this shift's F0 from its inertia phase
 };
 
-// Mean over the window of (model times at `m` - detected times), s.
-Eigen::Vector2d window_error(const std::vector<WindowShift>& w, const ClutchModelParams& m);
-
 // One shift's evidence; updates theta0 every n shifts. `m` is the controller's model,
 // whose K1, K2, F0 are rewritten with the new theta0.
 AdapterState adapter_update(const AdapterState& a, const ShiftEvidence& ev, ClutchModelParams& m, const AdapterParams& p);

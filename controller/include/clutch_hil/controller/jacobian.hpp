@@ -10,10 +10,15 @@
 // explicit state; nothing here reads a clock or a file.
 #pragma once
 #include <Eigen/Dense>
+#include <optional>
+#include <string_view>
 
 namespace clutch_hil::controller {
 
 enum class JacobianMethod { kKalman, kRls, kLms };
+// "kalman", "rls", "lms": the names in configs, on command lines and in the LCM records.
+const char* to_string(JacobianMethod m);
+std::optional<JacobianMethod> jacobian_method_named(std::string_view name);
 
 struct JacobianParams {
   JacobianMethod method = JacobianMethod::kKalman;
