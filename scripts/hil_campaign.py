@@ -40,7 +40,10 @@ DEFAULT_PLANTS = ["plant_rt/config/nominal.toml"] + [
     for p in ("x_max", "x_free", "k_return", "k_iso")
     for s in ("plus", "minus")
 ]
-QUALITY = ["shift_time_s", "fill_delay_s", "torque_dip_nm", "torque_peak_nm", "turbine_flare_radps", "clutch_energy_j"]
+# dip, peak and energy are judged on the plant's truth (true_*); the controller's own figures
+# (from the torque observer and its torque estimate) are kept beside them.
+QUALITY = ["shift_time_s", "fill_delay_s", "true_torque_dip_nm", "true_torque_peak_nm", "turbine_flare_radps",
+           "true_clutch_energy_j", "torque_dip_nm", "torque_peak_nm", "clutch_energy_j"]
 FLOW_DP_PA = 200e3
 # "After learning" is the last this many shifts of every run, pooled: one shift's dip
 # scatters by ~5 N m (sd), so the median of 25 last shifts alone moves by ~1.5 N m between
@@ -134,6 +137,15 @@ def median(v):
     return statistics.median(v) if v else None
 
 
+def difference(a: list[float], b: list[float]) -> dict | None:
+    """Mean of a minus mean of b and its standard error (Welch), shifts taken as independent
+    samples: what says whether 'better' is more than the shift-to-shift scatter."""
+    if len(a) < 2 or len(b) < 2:
+        return None
+    se = (statistics.variance(a) / len(a) + statistics.variance(b) / len(b)) ** 0.5
+    return {"diff": statistics.fmean(a) - statistics.fmean(b), "se": se}
+
+
 def summarise(results: list[dict]) -> dict:
     plants: dict[str, dict] = {}
     for r in results:
@@ -159,20 +171,23 @@ def summarise(results: list[dict]) -> dict:
         det23 = [abs(s["det_err_t23_s"]) for r in ad for s in r["shifts"] if s["det_err_t23_s"] is not None]
         det34 = [abs(s["det_err_t34_s"]) for r in ad for s in r["shifts"] if s["det_err_t34_s"] is not None]
 
-        def quality(runs, which):
+        def samples(runs, which):
             vals = {}
             for q in QUALITY:
                 v = []
                 for r in runs:
-                    shifts = [s for s in r["shifts"] if not s["aborted"] and s[q] is not None]
+                    shifts = [s for s in r["shifts"] if not s["aborted"] and s.get(q) is not None]
                     if shifts and which == "all":
                         v.extend(s[q] for s in shifts)
                     elif shifts and which == "learned":
                         v.extend(s[q] for s in shifts[-LEARNED_SHIFTS:])
                     elif shifts:
                         v.append((shifts[0] if which == "first" else shifts[-1])[q])
-                vals[q] = median(v)
+                vals[q] = v
             return vals
+
+        def quality(runs, which):
+            return {q: median(v) for q, v in samples(runs, which).items()}
 
         summary[name] = {
             "runs": len(ad),
@@ -190,6 +205,8 @@ def summarise(results: list[dict]) -> dict:
             # shift's dip alone scatters by +-10 N m: the max over the noisy observer).
             "quality": {"baseline": quality(p["baseline"], "all"), "adaptive_first": quality(ad, "first"),
                         "adaptive_last": quality(ad, "last"), "adaptive_learned": quality(ad, "learned")},
+            "learned_minus_baseline": {q: difference(samples(ad, "learned")[q], samples(p["baseline"], "all")[q])
+                                       for q in QUALITY},
             "aborted_shifts": sum(s["aborted"] for r in ad for s in r["shifts"]),
             "rejected_frames": sum(r["rejected_frames"] for r in ad + p["baseline"]),
         }
@@ -230,15 +247,36 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float) -> str
                      f"{fmt(d['t34_p50'], 1e3)} ms | {fmt(d['t34_p95'], 1e3)} ms |")
     lines += ["", f"## Shift quality: calibrated baseline (all its shifts), first adaptive shift and last {LEARNED_SHIFTS} "
               "adaptive shifts (medians over runs)", "",
-              "| plant | strategy | shift time s | fill delay s | dip N m | peak N m | flare rad/s | energy J |",
-              "|---|---|---|---|---|---|---|---|"]
+              "Dip, peak and energy are the plant's truth (output-shaft torque, on-coming clutch); "
+              "'dip, observer' is the controller's own reading through the torque observer.", "",
+              "| plant | strategy | shift time s | fill delay s | dip N m | peak N m | flare rad/s | energy J | dip, observer N m |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for name, p in summary.items():
         for label, key in (("baseline", "baseline"), ("adaptive, first", "adaptive_first"),
                            (f"adaptive, last {LEARNED_SHIFTS}", "adaptive_learned")):
             q = p["quality"][key]
             lines.append(f"| {name} | {label} | {fmt(q['shift_time_s'], spec='.3f')} | {fmt(q['fill_delay_s'], spec='.3f')} | "
-                         f"{fmt(q['torque_dip_nm'])} | {fmt(q['torque_peak_nm'])} | {fmt(q['turbine_flare_radps'])} | "
-                         f"{fmt(q['clutch_energy_j'], spec='.0f')} |")
+                         f"{fmt(q['true_torque_dip_nm'])} | {fmt(q['true_torque_peak_nm'])} | "
+                         f"{fmt(q['turbine_flare_radps'])} | {fmt(q['true_clutch_energy_j'], spec='.0f')} | "
+                         f"{fmt(q['torque_dip_nm'])} |")
+    lines += ["", f"## After learning minus the baseline (means of the last {LEARNED_SHIFTS} adaptive shifts of every run "
+              "against all the baseline's shifts, +- 2 standard errors)", "",
+              "Negative is better for every column; '(better)' / '(worse)' where the difference exceeds 2 SE.", "",
+              "| plant | shift time ms | fill delay ms | dip N m | peak N m | flare rad/s | energy J |",
+              "|---|---|---|---|---|---|---|"]
+    for name, p in summary.items():
+        d = p["learned_minus_baseline"]
+        cells = []
+        for q, scale, spec in (("shift_time_s", 1e3, ".0f"), ("fill_delay_s", 1e3, ".0f"), ("true_torque_dip_nm", 1, ".1f"),
+                               ("true_torque_peak_nm", 1, ".1f"), ("turbine_flare_radps", 1, ".2f"),
+                               ("true_clutch_energy_j", 1, ".0f")):
+            x = d.get(q)
+            if x is None:
+                cells.append("-")
+                continue
+            verdict = " (better)" if x["diff"] < -2 * x["se"] else " (worse)" if x["diff"] > 2 * x["se"] else ""
+            cells.append(f"{fmt(x['diff'], scale, spec)} +- {fmt(2 * x['se'], scale, spec)}{verdict}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     if failed:
         lines += ["", f"## {len(failed)} runs failed", ""] + [f"- {f['run']}: {f['error']}" for f in failed]
     return "\n".join(lines) + "\n"

@@ -39,8 +39,16 @@ def test_campaign_writes_runs_summary_and_report(tmp_path):
         assert 0 <= p_["converged"] <= p_["runs"]
         assert p_["rejected_frames"] == 0
     assert s["plants"]["nominal"]["quality"]["baseline"]["shift_time_s"] > 0.3
+    # Quality from the plant's truth rides beside the controller's own figures.
+    for r in runs:
+        for sh in json.loads(r.read_text())["shifts"]:
+            assert 10 < sh["true_torque_dip_nm"] < 150 and 0 < sh["true_torque_peak_nm"] < 300
+            assert 200 < sh["true_clutch_energy_j"] < 5000
+    d = s["plants"]["nominal"]["learned_minus_baseline"]["true_torque_dip_nm"]
+    assert d["se"] > 0 and abs(d["diff"]) < 30
     report = (out / "report.md").read_text()
     assert "thesis 56 %" in report and "thesis 57 %" in report
+    assert "After learning minus the baseline" in report
 
 
 def test_bad_manifest_is_refused_with_line_and_key(tmp_path):

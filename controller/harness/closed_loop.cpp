@@ -1,5 +1,6 @@
 #include "closed_loop.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <optional>
@@ -22,7 +23,10 @@ ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg) {
   const int per_frame = static_cast<int>(std::lround(cfg.plant.frame_period_s / cfg.plant.tick_s));
   ClosedLoopResult res;
   size_t truth_seen = 0;
-  std::vector<controller::ShiftSummary> pending;
+  std::vector<std::pair<controller::ShiftSummary, TruthQuality>> pending;
+  TruthQuality quality;
+  double last_tick_s = 0;
+  bool was_shifting = false;
   while (!sim.done()) {
     plant_port.send_frames();
     const int64_t now = static_cast<int64_t>(std::llround(sim.time_s() * 1e9));
@@ -31,14 +35,27 @@ ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg) {
       const controller::ControllerOutputs out = controller::controller_step(cs, in, cp);
       ctrl_port.send_command(out);
       if (cfg.on_tick) cfg.on_tick(sim, cs, in);
-      if (cs.summary_ready) pending.push_back(cs.current);
+      const bool shifting = cs.phase >= controller::Phase::kBoost && cs.phase <= controller::Phase::kLockUp;
+      const plant::Outputs o = sim.truth();
+      if (shifting && !was_shifting) {
+        quality = {};
+        quality.pre_shift_torque_nm = o.shaft_torque_nm;
+      } else if (shifting) {
+        quality.torque_dip_nm = std::max(quality.torque_dip_nm, quality.pre_shift_torque_nm - o.shaft_torque_nm);
+        quality.torque_peak_nm = std::max(quality.torque_peak_nm, o.shaft_torque_nm - quality.pre_shift_torque_nm);
+        quality.clutch_energy_j += std::abs(o.onc.torque_nm * o.onc.slip_radps) * (sim.time_s() - last_tick_s);
+      }
+      was_shifting = shifting;
+      last_tick_s = sim.time_s();
+      if (cs.summary_ready) pending.emplace_back(cs.current, quality);
     }
     plant_port.poll_commands(std::chrono::nanoseconds(0));
     for (int i = 0; i < per_frame && !sim.done(); ++i) sim.step();
     // Pair each controller summary with the plant's truth of that shift once it is known.
     while (!pending.empty() && truth_seen < sim.finished_shifts().size()) {
       ShiftRecord rec;
-      rec.summary = pending.front();
+      rec.summary = pending.front().first;
+      rec.truth_quality = pending.front().second;
       pending.erase(pending.begin());
       rec.truth = sim.finished_shifts()[truth_seen++];
       const auto& m = rec.summary;

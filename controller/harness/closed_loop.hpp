@@ -14,9 +14,21 @@
 
 namespace clutch_hil::harness {
 
+// What the shift did to the driveline, from the plant's truth over the controller's shift
+// phases (boost to lock-up). The summary's dip, peak and energy are the controller's own,
+// from the torque observer (noisy: a max over it reads a few N m deep on any shift) and its
+// clutch-torque estimate; these judge the strategies on what the driveline actually felt.
+struct TruthQuality {
+  double pre_shift_torque_nm = 0;  // output-shaft torque when the shift began
+  double torque_dip_nm = 0;   // output-shaft torque at the shift's start minus its minimum
+  double torque_peak_nm = 0;  // its maximum minus the start's
+  double clutch_energy_j = 0; // integral of |T_onc slip| over the shift
+};
+
 struct ShiftRecord {
   controller::ShiftSummary summary;  // what the controller saw and did
   plant::ShiftTruth truth;           // what the plant's physics did (times absolute)
+  TruthQuality truth_quality;
   double e_t23_s = 0, e_t34_s = 0;   // model minus detected (3.7)/(3.8)
   double det_err_t23_s = 0, det_err_t34_s = 0;  // detected minus truth
 };

@@ -56,6 +56,22 @@ TEST(ClosedLoop, AdaptiveControllerShiftsTheNominalPlant) {
     EXPECT_GT(s.summary.shift_time_s, 0.3);
     EXPECT_LT(s.summary.shift_time_s, 1.0);
     EXPECT_GE(s.truth.lockup_s, 0);
+    // The quality from the plant's truth: in the torque phase the output torque falls from
+    // r1 T_t toward r2 T_t as the on-coming clutch takes the turbine torque over, but the
+    // phase (50 ms) is short against the driveline's mode (5.5 Hz), so the shaft has come
+    // part of the way down (measured: 0.68 of the quasi-static drop) when the inertia phase
+    // lifts it; the clutch energy is what the controller's own estimate integrates, within
+    // that estimate's error (it reads ~13 % low).
+    const harness::TruthQuality& q = s.truth_quality;
+    const double inherent = (1 - cfg.plant.driveline.ratio_2 / cfg.plant.driveline.ratio_1) * q.pre_shift_torque_nm;
+    std::printf("truth: before %.1f N m, dip %.1f (inherent %.1f; observer %.1f), peak %.1f, energy %.0f J (estimate %.0f)\n",
+                q.pre_shift_torque_nm, q.torque_dip_nm, inherent, s.summary.torque_dip_nm, q.torque_peak_nm, q.clutch_energy_j,
+                s.summary.clutch_energy_j);
+    EXPECT_GT(q.pre_shift_torque_nm, 50);
+    EXPECT_GT(q.torque_dip_nm, 0.4 * inherent);
+    EXPECT_LT(q.torque_dip_nm, 1.0 * inherent);
+    EXPECT_GT(q.torque_peak_nm, 0);
+    EXPECT_NEAR(q.clutch_energy_j, s.summary.clutch_energy_j, 0.25 * q.clutch_energy_j);
   }
 }
 
