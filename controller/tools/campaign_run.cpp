@@ -70,6 +70,10 @@ int main(int argc, char** argv) {
   app.add_option("--t23-lag", t23_lag, "t23 detection lag, s (its calibration depends on the boost end)")
       ->check(CLI::Range(0.0, 0.2))
       ->capture_default_str();
+  double torque_phase = controller::ClosedLoopParams{}.torque_phase_s;
+  app.add_option("--torque-phase", torque_phase, "torque phase: the on-coming torque's ramp to the turbine torque, s")
+      ->check(CLI::Range(0.005, 0.5))
+      ->capture_default_str();
   app.add_flag("--noise-robust", robust, "adapter settings for noisy detected times (adapter.hpp noise_robust)");
   app.add_flag("--hold-f0", hold_f0, "adapt K1 and K2 only (F0 stays at its initial value)");
   app.add_option("--gain-decay", adapter.gain_decay, "k-th step scaled by N/(N+k); 0: full steps")
@@ -86,6 +90,7 @@ int main(int argc, char** argv) {
   cfg.plant.sequence.repetitions = shifts;
   cfg.controller.shaper.boost_end_x_fraction = boost_end_x;
   cfg.controller.detector.t23_lag_s = t23_lag;
+  cfg.controller.loops.torque_phase_s = torque_phase;
   cfg.seed = seed;
   auto& model = cfg.controller.model;
   // The prior's reference is the calibration, not the initial condition the run starts from.
@@ -159,6 +164,10 @@ int main(int argc, char** argv) {
     j["torque_peak_nm"] = m.torque_peak_nm;
     j["turbine_flare_radps"] = m.turbine_flare_radps;
     j["clutch_energy_j"] = m.clutch_energy_j;
+    // The same figures from the plant's truth (closed_loop.hpp TruthQuality): the report's.
+    j["true_torque_dip_nm"] = s.truth_quality.torque_dip_nm;
+    j["true_torque_peak_nm"] = s.truth_quality.torque_peak_nm;
+    j["true_clutch_energy_j"] = s.truth_quality.clutch_energy_j;
     // theta0 after this shift's learning (the adapter logs one state per update).
     if (!baseline && have && upd < log.size()) ++upd;
     const Eigen::Vector3d th = upd > 0 ? Eigen::Vector3d(log[upd - 1].calibration.cwiseProduct(log[upd - 1].u))
