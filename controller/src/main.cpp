@@ -77,6 +77,7 @@ void load_config(const std::string& path, ctl::ControllerParams& p, ctl::Adapter
       {"shaper", "baseline_stroke_pressure", Dim::kPressure, &p.shaper.baseline_p_s_pa},
       {"shaper", "boost_end_x_fraction", Dim::kFraction, &p.shaper.boost_end_x_fraction},
       {"loops", "torque_phase", Dim::kTime, &p.loops.torque_phase_s},
+      {"loops", "torque_law_min", Dim::kTime, &p.loops.torque_law_min_s},
       {"loops", "inertia_phase", Dim::kTime, &p.loops.inertia_phase_s},
       {"loops", "lock_pressure", Dim::kPressure, &p.loops.lock_pa},
       {"detector", "lag", Dim::kTime, &p.detector.lag_s, true},

@@ -37,6 +37,26 @@ double region3_ceiling_nm(const ControllerParams& p, double slip_radps) {
 
 bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
 
+// The torque phase's on-coming command: the Region-4 feed-forward of the torque ramp plus
+// the PI on its error, never below the last stroke command (the piston must keep stroking
+// until it carries torque; a dip here stalls it in Region 3).
+double torque_phase_onc_pa(ControllerState& s, const ControllerParams& p, double tt_nm, double t_s, double slip_radps,
+                           double dt) {
+  const double frac = std::min(1.0, (t_s - s.t_torque_start_s) / p.loops.torque_phase_s);
+  const double target = tt_nm * frac;
+  const double ff = p.onc_map.pressure_for(target, slip_radps);
+  const double fb = s.torque_pi.step(target - s.onc_torque_est_nm, dt, p.loops.kp_torque_papnm, p.loops.ki_torque_papnms,
+                                     -300e3, 300e3);
+  return std::clamp(std::max(ff + fb, s.stroke_floor_pa), 0.0, p.line_pa);
+}
+
+// The on-coming clutch keeps the torque phase's law into the inertia phase for
+// loops.torque_law_min_s after the torque phase began (closed_loop.hpp).
+bool torque_law_holds(const ControllerState& s, const ControllerParams& p, double t_s) {
+  return s.phase == Phase::kTorque ||
+         (s.phase == Phase::kInertia && t_s - s.t_torque_start_s < p.loops.torque_law_min_s);
+}
+
 // The detector finds t23 itself (hinge) unless the onset test runs in this shift; the
 // test ends with the torque phase (its model is 1st gear's), and should an aborted or
 // odd shift leave it without an onset by then, the hinge still has every sample.
@@ -169,23 +189,33 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
   s.est = estimator_step(s.est, s.onc_cmd_pa, in.oil_temp_c, dt, p.model);
   // The driveline observer's model holds while 1st gear does: between the reset to 1st and
   // the end of the torque phase. It starts again from the measurements after each reset.
+  // The zero-torque twin feeds the onset test through the fill and, once t23 is declared,
+  // its refinement, which wants the shape's whole window after the onset: where the
+  // torque phase's law outlasts the phase (loops.torque_law_min_s) it runs on with it, the
+  // off-going clutch still holding 1st gear (to about t34).
   {
     const bool first_gear = s.phase == Phase::kIdle || s.phase == Phase::kBoost || s.phase == Phase::kStroke ||
                             s.phase == Phase::kTorque;
     const bool measured = in.speeds_fresh && in.engine_fresh && in.observer_fresh;
-    if (!p.use_driveline_observer || !first_gear || in.sequence_reset || in.gear_engaged != 1 || !measured) {
+    const bool model_holds = p.use_driveline_observer && !in.sequence_reset && in.gear_engaged == 1 && measured;
+    const DrivelineObserverInputs oi{in.engine_radps,    in.output_radps,       in.turbine_radps,
+                                     in.wheel_radps,     in.engine_torque_nm,   in.observer_torque_nm};
+    if (!model_holds || !first_gear) {
       s.driveline.initialised = false;
     } else {
-      const DrivelineObserverInputs oi{in.engine_radps,    in.output_radps,       in.turbine_radps,
-                                       in.wheel_radps,     in.engine_torque_nm,   in.observer_torque_nm};
       s.driveline = s.driveline.initialised
                         ? driveline_observer_step(s.driveline, oi, s.phase == Phase::kIdle, dt, p.driveline, p.observer)
                         : driveline_observer_init(oi, p.driveline, p.observer);
-      // Through the fill, until t23 is found (and refined), the zero-torque twin feeds the
-      // onset test.
-      if (shifting(s.phase) && s.zero_torque.initialised && (s.detector.t23_s < 0 || onset_glr_refining(s.onset, p.onset))) {
+    }
+    // The zero-torque twin's model also needs the on-coming clutch on the torque phase's law
+    // (the onset's calibrated shape is its torque rise under that law).
+    const bool onc_law = first_gear || torque_law_holds(s, p, in.t_s);
+    if (shifting(s.phase) && s.zero_torque.initialised && (s.detector.t23_s < 0 || onset_glr_refining(s.onset, p.onset))) {
+      if (model_holds && onc_law) {
         s.zero_torque = driveline_observer_step(s.zero_torque, oi, true, dt, p.driveline, p.observer);
         if (in.t_s - s.current.start_s >= p.tare_window_s) onset_glr_add(s.onset, in.t_s, s.zero_torque, p.onset);
+      } else if (s.detector.t23_s >= 0) {
+        onset_glr_refine_now(s.onset, p.onset);  // the samples end: refine on what there is
       }
     }
   }
@@ -292,6 +322,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       if (s.shaper.stage == ShaperStage::kDone) {
         s.phase = Phase::kTorque;
         s.phase_start_s = in.t_s;
+        s.t_torque_start_s = in.t_s;
       }
       break;
     }
@@ -299,20 +330,13 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), detector_params(s, p));
       const double tt = std::max(0.0, s.turbine_torque_ref_nm);
       const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.torque_phase_s);
-      const double target = tt * frac;
-      const double ff = p.onc_map.pressure_for(target, onc_slip_radps);
-      const double fb = s.torque_pi.step(target - s.onc_torque_est_nm, dt, p.loops.kp_torque_papnm,
-                                         p.loops.ki_torque_papnms, -300e3, 300e3);
-      // Never below the last stroke command: the piston must keep stroking until it carries
-      // torque (a dip here stalls it in Region 3).
-      s.onc_cmd_pa = std::clamp(std::max(ff + fb, s.stroke_floor_pa), 0.0, p.line_pa);
+      s.onc_cmd_pa = torque_phase_onc_pa(s, p, tt, in.t_s, onc_slip_radps, dt);
       const double still = std::max(p.loops.ofg_floor_nm, (tt - std::max(0.0, s.onc_torque_est_nm)) * p.loops.ofg_margin);
       s.ofg_cmd_pa = std::min(p.line_pa, p.ofg_map.pressure_for(still, 0.0));
       // Not before the on-coming clutch is seen to carry torque: where the model's t23 came
       // early (the torque phase began on it), releasing the off-going clutch on time alone
       // would leave the engine with neither (flare); max_shift_s bounds the wait.
       if (s.detector.t23_s >= 0 && (frac >= 1.0 || s.onc_torque_est_nm >= 0.95 * tt)) {
-        onset_glr_refine_now(s.onset, p.onset);  // the zero-torque twin stops with 1st gear
         s.phase = Phase::kInertia;
         s.phase_start_s = in.t_s;
         s.t_inertia_start_s = in.t_s;
@@ -349,6 +373,10 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       const double ff = p.onc_map.pressure_for(tt + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
       const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);
       s.onc_cmd_pa = std::clamp(ff + fb, 0.0, p.line_pa);
+      if (torque_law_holds(s, p, in.t_s)) {
+        s.onc_cmd_pa = torque_phase_onc_pa(s, p, tt, in.t_s, onc_slip_radps, dt);
+        s.ratio_pi.integral = 0;  // the speed-ratio loop starts when it takes over
+      }
       s.ofg_cmd_pa = 0;
       // Samples for F0 once the clutch is at the plates and the off-going one has vented.
       if (s.detector.t34_s >= 0 && s.est.region == 4 && in.speeds_fresh &&

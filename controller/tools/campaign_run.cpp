@@ -74,6 +74,11 @@ int main(int argc, char** argv) {
   app.add_option("--torque-phase", torque_phase, "torque phase: the on-coming torque's ramp to the turbine torque, s")
       ->check(CLI::Range(0.005, 0.5))
       ->capture_default_str();
+  double torque_law_min = controller::ClosedLoopParams{}.torque_law_min_s;
+  app.add_option("--torque-law-min", torque_law_min,
+                 "the on-coming clutch keeps the torque phase's law at least this long after it began, s")
+      ->check(CLI::Range(0.0, 0.5))
+      ->capture_default_str();
   app.add_flag("--noise-robust", robust, "adapter settings for noisy detected times (adapter.hpp noise_robust)");
   app.add_flag("--hold-f0", hold_f0, "adapt K1 and K2 only (F0 stays at its initial value)");
   app.add_option("--gain-decay", adapter.gain_decay, "k-th step scaled by N/(N+k); 0: full steps")
@@ -91,6 +96,7 @@ int main(int argc, char** argv) {
   cfg.controller.shaper.boost_end_x_fraction = boost_end_x;
   cfg.controller.detector.t23_lag_s = t23_lag;
   cfg.controller.loops.torque_phase_s = torque_phase;
+  cfg.controller.loops.torque_law_min_s = torque_law_min;
   cfg.seed = seed;
   auto& model = cfg.controller.model;
   // The prior's reference is the calibration, not the initial condition the run starts from.

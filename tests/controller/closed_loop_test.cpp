@@ -316,3 +316,45 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
   EXPECT_LT(q(all34, 0.5), 0.003);
   EXPECT_LT(q(all34, 0.95), 0.004);
 }
+
+// The torque phase's calibration trade (closed_loop.hpp, torque_phase_s): a 30 ms ramp
+// releases the off-going clutch sooner and cuts the output-torque dip (the plant's truth),
+// and with the on-coming clutch kept on the torque phase's law to 50 ms the onset's
+// refinement keeps its samples, so the record's t23 stays about as good.
+TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord) {
+  struct Figures {
+    double dip_nm = 0, shift_s = 0, t23_abs_err_s = 0;
+  };
+  auto run = [](double ramp_s, double law_min_s) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.repetitions = 24;
+    cfg.controller.loops.torque_phase_s = ramp_s;
+    cfg.controller.loops.torque_law_min_s = law_min_s;
+    controller::AdapterParams ap;
+    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
+    cfg.after_shift = harness::learning_hook(ap);
+    const auto r = harness::run_closed_loop(cfg);
+    Figures f;
+    int n = 0;
+    for (size_t i = 4; i < r.shifts.size(); ++i) {  // after the first learning steps
+      const auto& s = r.shifts[i];
+      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+      if (s.summary.aborted || s.summary.t23_s < 0 || s.truth.t23_s < 0) continue;
+      f.dip_nm += s.truth_quality.torque_dip_nm;
+      f.shift_s += s.summary.shift_time_s;
+      f.t23_abs_err_s += std::abs(s.det_err_t23_s);
+      ++n;
+    }
+    EXPECT_GE(n, 15);
+    f.dip_nm /= n;
+    f.shift_s /= n;
+    f.t23_abs_err_s /= n;
+    std::printf("ramp %.0f ms, law held %.0f ms: dip %.1f N m, shift %.3f s, |t23 error| %.1f ms (%d shifts)\n", ramp_s * 1e3,
+                law_min_s * 1e3, f.dip_nm, f.shift_s, f.t23_abs_err_s * 1e3, n);
+    return f;
+  };
+  const Figures long_ramp = run(0.05, 0), short_ramp = run(0.03, 0.05);
+  EXPECT_LT(short_ramp.dip_nm, long_ramp.dip_nm - 1.0);
+  EXPECT_LT(short_ramp.shift_s, long_ramp.shift_s);
+  EXPECT_LT(short_ramp.t23_abs_err_s, long_ramp.t23_abs_err_s + 0.002);
+}

@@ -25,11 +25,26 @@ struct ClutchTorqueMap {
 };
 
 struct ClosedLoopParams {
-  // A short torque phase: the output torque falls toward r2 T_t while the on-coming clutch
-  // takes over, so the longer the hand-over the deeper the dip (150 ms: dip 52-60 N m,
-  // shift 0.62 s; 50 ms: 38-50 N m, 0.52 s, and less clutch energy; a faster on-coming
-  // pressure rise within the phase only deepens it). Calibrated on three plants.
+  // The on-coming torque's ramp; the off-going clutch is released at its end. In Region 3
+  // the clutch cannot follow it (its torque is the isolation spring's, ~40 N m at most,
+  // until the piston reaches the plates): the ramp sets how hard the PI drives the piston
+  // through Region 3, and the hand-over ends at t34. Measured on the plant's true output
+  // torque (adaptive, 6 shifts; nominal / x_max -10 %): 20 ms dip 44.4 / 43.8 N m, 30 ms
+  // 44.8 / 44.9, 40 ms 45.8, 50 ms 47.1 / 49.3, 60 ms 51.5, 100 ms 52.2, and shift time and
+  // clutch energy fall with it. Past ~50 ms a cliff: with a slow ramp the on-coming clutch
+  // stalls part-way through Region 3 (~20 N m for 60 ms at 100 ms) while the converter's
+  // turbine torque, raised by that clutch's drag early in the phase, relaxes again (46.9 ->
+  // 43 N m), and the output torque at the hand-over is ~r2 T_t. Holding the off-going
+  // clutch on to 50 ms loses the gain: it is the earlier release that pays.
+  // Why 50 ms is still the default: the onset's refinement (onset_glr.hpp) wants ~50 ms of
+  // samples under the torque phase's law after the contact; shorter phases cut them
+  // (campaign, 30 ms: t23 p95 12-15 ms, 215/225 converged, x_free -10 % 18/25). With
+  // torque_law_min_s = 50 ms the on-coming clutch keeps the law (and the onset test its
+  // samples) past the release: 30 ms + 50 ms, 4 plants x 25 runs: dip better than the
+  // baseline on nominal, x_free -10 % and x_max +10 %, t23 p95 8.7-11.6 ms, but x_free
+  // -10 % converged 23/25 (the issue asks 24). A calibration trade, not yet a default.
   double torque_phase_s = 0.05;
+  double torque_law_min_s = 0;     // the on-coming clutch on the torque phase's law at least this long
   double inertia_phase_s = 0.30;
   double kp_torque_papnm = 600, ki_torque_papnms = 15000;
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;

@@ -127,6 +127,7 @@ struct ControllerState {
   double turbine_torque_ref_nm = 0;      // frozen at the start of the shift
   double pre_shift_torque_nm = 0;
   double t_inertia_start_s = -1;
+  double t_torque_start_s = -1;
   double w_o_at_inertia = 0;
   double lockup_cmd_pa = 0;
   uint16_t faults = 0;
