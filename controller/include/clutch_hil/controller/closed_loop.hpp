@@ -36,13 +36,20 @@ struct ClosedLoopParams {
   // turbine torque, raised by that clutch's drag early in the phase, relaxes again (46.9 ->
   // 43 N m), and the output torque at the hand-over is ~r2 T_t. Holding the off-going
   // clutch on to 50 ms loses the gain: it is the earlier release that pays.
-  // Why 50 ms is still the default: the onset's refinement (onset_glr.hpp) wants ~50 ms of
-  // samples under the torque phase's law after the contact; shorter phases cut them
-  // (campaign, 30 ms: t23 p95 12-15 ms, 215/225 converged, x_free -10 % 18/25). With
-  // torque_law_min_s = 50 ms the on-coming clutch keeps the law (and the onset test its
-  // samples) past the release: 30 ms + 50 ms, 4 plants x 25 runs: dip better than the
-  // baseline on nominal, x_free -10 % and x_max +10 %, t23 p95 8.7-11.6 ms, but x_free
-  // -10 % converged 23/25 (the issue asks 24). A calibration trade, not yet a default.
+  // The onset's refinement (onset_glr.hpp) wants ~50 ms of samples under the torque
+  // phase's law after the contact, so a short phase alone cut them (campaign, 30 ms: t23
+  // p95 12-15 ms, 215/225 converged, x_free -10 % 18/25); torque_law_min_s keeps the
+  // on-coming clutch on the law (and the onset test its samples) past the release.
+  // Full campaign, 50 ms / 30 + 50 ms (dip on the truth, last 10 adaptive shifts minus the
+  // baseline's, each strategy with the same loops): dip worse than the baseline on 6 / 2 of
+  // 9 plants, better on 3 / 6 (nominal +0.9 / -0.5 N m, absolute 47.2 / 44.8); shift time,
+  // peak, flare and energy better on every plant either way; converged 225 / 223 of 225
+  // (x_free -10 % 25 / 23, against the truth 24 / 24); t23 p95 6.6-10.7 / 8.1-11.6 ms.
+  // And with the calibrated controller (ClosedLoop.DetectionAgainstPlantTruthOnTheNinePlants)
+  // x_free -10 %'s t34 reads ~7 ms late with 30 + 50 ms (the off-going clutch breaks away
+  // ~2 ms after t34 in the one shift looked at, so the breakaway detector is late; why is
+  // not known yet). So the default stays 50 ms, and 30 + 50 ms is a calibration that
+  // trades those for the dip.
   double torque_phase_s = 0.05;
   double torque_law_min_s = 0;     // the on-coming clutch on the torque phase's law at least this long
   double inertia_phase_s = 0.30;
