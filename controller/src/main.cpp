@@ -153,6 +153,9 @@ void load_config(const std::string& path, ctl::ControllerParams& p, ctl::Adapter
   }
   if (p.model.x_free_m >= p.model.x_max_m) throw std::runtime_error(fmt::format("{}: model.x_free must be less than model.x_max", path));
   if (!(a.max_step > 0)) throw std::runtime_error(fmt::format("{}: adapter.max_step must be positive", path));
+  // The phases' ramps divide by their durations.
+  if (!(p.loops.torque_phase_s > 0)) throw std::runtime_error(fmt::format("{}: loops.torque_phase must be positive", path));
+  if (!(p.loops.inertia_phase_s > 0)) throw std::runtime_error(fmt::format("{}: loops.inertia_phase must be positive", path));
   if (p.onset.shape_tc_s > 0 && !(p.onset.shape_ramp_s > 0))
     throw std::runtime_error(fmt::format("{}: detector.onset_shape_ramp must be positive while detector.onset_shape_tc is", path));
 }

@@ -102,6 +102,8 @@ def test_controller_config_takes_units(tmp_path):
      "'psi' is a pressure (Pa), but shaper.baseline_boost is a time (s)"),
     ("[model]\nf0 = \"-5 N\"\n", "model.f0 must be a non-negative finite value"),
     ("[loops]\ntorque_phase = \"150 parsecs\"\n", "unknown unit 'parsecs' (expected a time (s))"),
+    ("[loops]\ntorque_phase = \"0 ms\"\n", "loops.torque_phase must be positive"),
+    ("[loops]\ntorque_law_min = \"-5 ms\"\n", "loops.torque_law_min must be a non-negative finite value"),
     ("[model]\narea = true\n", "model.area must be a number (SI) or a \"value unit\" string"),
     ("[shaper]\nboost_end_x_fraction = \"120 %\"\n", "shaper.boost_end_x_fraction must be a fraction from 0 to 1"),
     ("[shaper]\nboost_end_x_fraction = \"5 ms\"\n", "'ms' is a time (s), but shaper.boost_end_x_fraction is a fraction"),
