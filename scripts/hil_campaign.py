@@ -189,6 +189,8 @@ def summarise(results: list[dict]) -> dict:
         def quality(runs, which):
             return {q: median(v) for q, v in samples(runs, which).items()}
 
+        learned, baseline = samples(ad, "learned"), samples(p["baseline"], "all")
+
         summary[name] = {
             "runs": len(ad),
             "converged": len(conv),
@@ -205,8 +207,7 @@ def summarise(results: list[dict]) -> dict:
             # shift's dip alone scatters by +-10 N m: the max over the noisy observer).
             "quality": {"baseline": quality(p["baseline"], "all"), "adaptive_first": quality(ad, "first"),
                         "adaptive_last": quality(ad, "last"), "adaptive_learned": quality(ad, "learned")},
-            "learned_minus_baseline": {q: difference(samples(ad, "learned")[q], samples(p["baseline"], "all")[q])
-                                       for q in QUALITY},
+            "learned_minus_baseline": {q: difference(learned[q], baseline[q]) for q in QUALITY},
             "aborted_shifts": sum(s["aborted"] for r in ad for s in r["shifts"]),
             "rejected_frames": sum(r["rejected_frames"] for r in ad + p["baseline"]),
         }

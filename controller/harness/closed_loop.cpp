@@ -36,14 +36,16 @@ ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg) {
       ctrl_port.send_command(out);
       if (cfg.on_tick) cfg.on_tick(sim, cs, in);
       const bool shifting = cs.phase >= controller::Phase::kBoost && cs.phase <= controller::Phase::kLockUp;
-      const plant::Outputs o = sim.truth();
-      if (shifting && !was_shifting) {
-        quality = {};
-        quality.pre_shift_torque_nm = o.shaft_torque_nm;
-      } else if (shifting) {
-        quality.torque_dip_nm = std::max(quality.torque_dip_nm, quality.pre_shift_torque_nm - o.shaft_torque_nm);
-        quality.torque_peak_nm = std::max(quality.torque_peak_nm, o.shaft_torque_nm - quality.pre_shift_torque_nm);
-        quality.clutch_energy_j += std::abs(o.onc.torque_nm * o.onc.slip_radps) * (sim.time_s() - last_tick_s);
+      if (shifting) {
+        const plant::Outputs o = sim.truth();
+        if (!was_shifting) {
+          quality = {};
+          quality.pre_shift_torque_nm = o.shaft_torque_nm;
+        } else {
+          quality.torque_dip_nm = std::max(quality.torque_dip_nm, quality.pre_shift_torque_nm - o.shaft_torque_nm);
+          quality.torque_peak_nm = std::max(quality.torque_peak_nm, o.shaft_torque_nm - quality.pre_shift_torque_nm);
+          quality.clutch_energy_j += std::abs(o.onc.torque_nm * o.onc.slip_radps) * (sim.time_s() - last_tick_s);
+        }
       }
       was_shifting = shifting;
       last_tick_s = sim.time_s();

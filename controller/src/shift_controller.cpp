@@ -366,16 +366,17 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         if (s.breakaway.t34_s >= 0) s.detector.t34_s = std::max(s.detector.t23_s, s.breakaway.t34_s);
       }
       const double tt = std::max(0.0, s.turbine_torque_ref_nm);
-      const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.inertia_phase_s);
-      const double sr_target = d.ratio_1 + (d.ratio_2 - d.ratio_1) * frac;
-      const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
-      const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / p.loops.inertia_phase_s;  // rad/s^2
-      const double ff = p.onc_map.pressure_for(tt + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
-      const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);
-      s.onc_cmd_pa = std::clamp(ff + fb, 0.0, p.line_pa);
       if (torque_law_holds(s, p, in.t_s)) {
+        // The speed-ratio loop takes over after this, its integral still at the shift's 0.
         s.onc_cmd_pa = torque_phase_onc_pa(s, p, tt, in.t_s, onc_slip_radps, dt);
-        s.ratio_pi.integral = 0;  // the speed-ratio loop starts when it takes over
+      } else {
+        const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.inertia_phase_s);
+        const double sr_target = d.ratio_1 + (d.ratio_2 - d.ratio_1) * frac;
+        const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
+        const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / p.loops.inertia_phase_s;  // rad/s^2
+        const double ff = p.onc_map.pressure_for(tt + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
+        const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);
+        s.onc_cmd_pa = std::clamp(ff + fb, 0.0, p.line_pa);
       }
       s.ofg_cmd_pa = 0;
       // Samples for F0 once the clutch is at the plates and the off-going one has vented.
