@@ -5,7 +5,7 @@ find_package(ZLIB REQUIRED)
 
 add_library(clutch_controller src/bvls.cpp src/jacobian.cpp src/store.cpp src/estimator.cpp src/feedback.cpp
   src/shaper.cpp src/driveline_observer.cpp src/onset_glr.cpp src/closed_loop.cpp src/shift_controller.cpp src/adapter.cpp
-  src/f0_identification.cpp)
+  src/f0_identification.cpp src/learning.cpp)
 # The controller on a bus (DBC frames in, commands out).
 add_library(clutch_controller_bus src/bus_port.cpp)
 target_link_libraries(clutch_controller_bus PUBLIC clutch_controller clutch_protocol)

@@ -4,8 +4,11 @@
 #include <cmath>
 #include <memory>
 #include <optional>
+#include <stdexcept>
 
 #include "clutch_hil/controller/bus_port.hpp"
+#include "clutch_hil/controller/learning.hpp"
+#include "clutch_hil/controller/store.hpp"
 #include "clutch_hil/plant/process.hpp"
 #include "clutch_hil/protocol/memory_bus.hpp"
 
@@ -77,17 +80,31 @@ ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg) {
 }
 
 std::function<void(const ShiftRecord&, controller::ControllerState&, controller::ControllerParams&)> learning_hook(
-    controller::AdapterParams params, std::vector<controller::AdapterState>* log, bool adapt_theta0) {
-  auto state = std::make_shared<std::optional<controller::AdapterState>>();
+    controller::AdapterParams params, std::vector<controller::AdapterState>* log, bool adapt_theta0, LearningStore store) {
+  struct Learner {
+    std::optional<controller::AdapterState> adapter;
+    std::optional<controller::ClutchModelParams> calibration;  // the model as configured
+    int64_t shifts = 0;
+  };
+  auto l = std::make_shared<Learner>();
   return [=](const ShiftRecord& rec, controller::ControllerState& cs, controller::ControllerParams& cp) {
-    cs.theta1 = controller::learn_stroke_pressure(cs.theta1, cs.p_s_samples, cs.shaper, cp.shaper);
-    if (!adapt_theta0 || rec.summary.aborted || rec.summary.t23_s < 0 || rec.summary.t34_s < 0) return;
-    if (!*state) *state = controller::initial_adapter_state(cp.model);
-    const controller::ShiftEvidence ev = controller::shift_evidence(rec.summary, cp.dt_s);
-    const Eigen::Vector3d before = (*state)->u;
-    **state = controller::adapter_update(**state, ev, cp.model, params);
-    if ((*state)->u != before && cp.shaper.learn_p_s) cs.theta1 = controller::follow_theta0(cs.theta1, cs.p_s_samples, cp.model);
-    if (log) log->push_back(**state);
+    if (!l->adapter) {
+      l->calibration = cp.model;
+      l->adapter = controller::initial_adapter_state(cp.model);
+    }
+    const bool used = controller::learn_from_shift(cs, cp, *l->adapter, params, adapt_theta0).has_value();
+    ++l->shifts;
+    if (log && used) log->push_back(*l->adapter);
+    if (store.path.empty()) return;
+    controller::save_learned_state(store.path, controller::learned_state_of(cp, cs, *l->adapter, l->shifts, l->shifts));
+    if (std::find(store.restart_after.begin(), store.restart_after.end(), rec.summary.index) == store.restart_after.end())
+      return;
+    controller::LoadResult r = controller::load_learned_state(store.path);
+    if (r.status != controller::LoadStatus::kOk) throw std::runtime_error(r.message);
+    if (store.drop_adapter_memory) r.state->adapter.reset();
+    cp.model = *l->calibration;
+    l->adapter = controller::initial_adapter_state(cp.model);
+    controller::apply_learned_state(*r.state, cp, cs, *l->adapter);
   };
 }
 

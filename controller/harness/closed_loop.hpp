@@ -52,10 +52,20 @@ struct ClosedLoopResult {
 
 ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg);
 
-// The learning the controller binary does after each shift: theta1 (stroke pressure) and,
-// every n shifts, theta0 (K1, K2, F0) through the adapter. The adapter state lives in
-// the returned hook; `log` (if given) receives it after each update.
+// The learning the controller binary does after each shift (learning.hpp): theta1 (stroke
+// pressure) and, every n shifts, theta0 (K1, K2, F0) through the adapter. The adapter state
+// lives in the returned hook; `log` (if given) receives it after each update.
+// With `store` (a learned-state file) the state is saved after every shift as the binary
+// does, and after the shifts listed in `restart_after` (their indices) the learning restarts
+// from that file alone, as the binary would after a restart: a fresh adapter from the
+// calibration, theta0 and theta1 and the adapter's memory from the file.
+struct LearningStore {
+  std::string path;
+  std::vector<int> restart_after;
+  bool drop_adapter_memory = false;  // restart as from a version-1 file (to show what it cost)
+};
 std::function<void(const ShiftRecord&, controller::ControllerState&, controller::ControllerParams&)> learning_hook(
-    controller::AdapterParams params, std::vector<controller::AdapterState>* log = nullptr, bool adapt_theta0 = true);
+    controller::AdapterParams params, std::vector<controller::AdapterState>* log = nullptr, bool adapt_theta0 = true,
+    LearningStore store = {});
 
 }  // namespace clutch_hil::harness

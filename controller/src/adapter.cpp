@@ -88,7 +88,8 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
     // the model replayed on the commands is the estimator that ran in the loop.
     const Eigen::Vector2d t_model = model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, with_theta0(a, m));
     a.window.push_back({ev.cmd_pa, t_model - ev.e, ev.dt_s, ev.oil_temp_c});
-    if (a.window.size() > static_cast<size_t>(p.window_shifts)) a.window.erase(a.window.begin());
+    // while, not if: a window restored from the store may be longer than this config's.
+    while (a.window.size() > static_cast<size_t>(p.window_shifts)) a.window.erase(a.window.begin());
   }
   a.pending.push_back(ev.e);
   if (static_cast<int>(a.pending.size()) < p.every_n_shifts) {

@@ -26,6 +26,7 @@
 #include "clutch_hil/adaptation_record_t.hpp"
 #include "clutch_hil/controller/adapter.hpp"
 #include "clutch_hil/controller/bus_port.hpp"
+#include "clutch_hil/controller/learning.hpp"
 #include "clutch_hil/controller/store.hpp"
 #include "clutch_hil/estimator_state_t.hpp"
 #include "clutch_hil/protocol/transport.hpp"
@@ -160,44 +161,6 @@ void load_config(const std::string& path, ctl::ControllerParams& p, ctl::Adapter
     throw std::runtime_error(fmt::format("{}: detector.onset_shape_ramp must be positive while detector.onset_shape_tc is", path));
 }
 
-void apply_learned(const ctl::LearnedState& l, ctl::ControllerParams& p, ctl::ControllerState& s, ctl::AdapterState& a) {
-  a.u = Eigen::Vector3d(l.k1 / a.calibration[0], l.k2 / a.calibration[1], l.f0_n / a.calibration[2]);
-  // A stored F0 learned from shifts is where the inertia phase's average stood: the next
-  // shifts' values join it rather than replace it.
-  if (l.shifts > 0) {
-    a.f0_identified = true;
-    a.f0_identified_u = a.u[2];
-  }
-  if (l.jacobian.cwiseAbs().maxCoeff() > 0) {
-    a.jac.j = l.jacobian;
-    a.jac.p[0] = l.covariance[0];
-    a.jac.p[1] = l.covariance[1];
-    a.jacobian_ready = true;
-  }
-  ctl::apply_theta0(a, p.model);
-  s.theta1.eps_s_pa = l.eps_s_pa;
-  s.theta1.p_s_pa = l.p_s_pa;
-  s.theta1.s2_paps = l.s2_paps;
-  s.p_s_samples = l.p_s_samples_pa;
-}
-
-ctl::LearnedState learned_of(const ctl::ControllerParams& p, const ctl::ControllerState& s, const ctl::AdapterState& a,
-                             int64_t shifts, int64_t version) {
-  ctl::LearnedState l;
-  l.jacobian = a.jac.j;
-  l.covariance[0] = a.jac.p[0];
-  l.covariance[1] = a.jac.p[1];
-  l.k1 = p.model.k1_fill;
-  l.k2 = p.model.k2_fill;
-  l.f0_n = p.model.f0_n;
-  l.eps_s_pa = s.theta1.eps_s_pa;
-  l.p_s_pa = s.theta1.p_s_pa;
-  l.s2_paps = s.theta1.s2_paps;
-  l.p_s_samples_pa = s.p_s_samples;
-  l.shifts = shifts;
-  l.table_version = version;
-  return l;
-}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -265,10 +228,11 @@ int main(int argc, char** argv) {
   if (!store_path.empty()) {
     const ctl::LoadResult r = ctl::load_learned_state(store_path);
     if (r.status == ctl::LoadStatus::kOk) {
-      apply_learned(*r.state, params, state, adapter);
+      const std::string restored = ctl::apply_learned_state(*r.state, params, state, adapter);
       learned_shifts = r.state->shifts;
       version = r.state->table_version;
-      fmt::print(stderr, "controller: learned state v{} from {} shifts loaded from {}\n", version, learned_shifts, store_path);
+      fmt::print(stderr, "controller: learned state v{} from {} shifts loaded from {}; {}\n", version, learned_shifts,
+                 store_path, restored);
     } else {
       fmt::print(stderr, "controller: {}\n", r.message);
       if (r.status != ctl::LoadStatus::kMissing) {
@@ -353,17 +317,13 @@ int main(int argc, char** argv) {
         const ctl::ShiftSummary& m = state.current;
         ++shifts;
         if (m.aborted) ++aborted;
-        // theta1: the stroke pressure learned in this shift joins the average.
-        state.theta1 = ctl::learn_stroke_pressure(state.theta1, state.p_s_samples, state.shaper, params.shaper);
+        // theta1 from every shift; theta0 every n shifts, from shifts where both times were detected.
+        const ctl::AdapterState before = adapter;
+        const std::optional<ctl::ShiftEvidence> used = ctl::learn_from_shift(state, params, adapter, adapt, !no_adapt);
         ++learned_shifts;
         ++version;
-        // theta0 every n shifts, from shifts where both times were detected.
-        if (!no_adapt && params.shaper.adaptive && !m.aborted && m.t23_s >= 0 && m.t34_s >= 0 && m.t23_hat_s >= 0 && m.t34_hat_s >= 0) {
-          const ctl::ShiftEvidence ev = ctl::shift_evidence(m, params.dt_s);
-          const ctl::AdapterState before = adapter;
-          adapter = ctl::adapter_update(adapter, ev, params.model, adapt);
-          if (adapter.u != before.u && params.shaper.learn_p_s)
-            state.theta1 = ctl::follow_theta0(state.theta1, state.p_s_samples, params.model);
+        if (used) {
+          const ctl::ShiftEvidence& ev = *used;
           if (lcm && adapter.updates != before.updates) {
             clutch_hil::adaptation_record_t rec{};
             rec.utime = proto::realtime_now_ns() / 1000;
@@ -410,7 +370,7 @@ int main(int argc, char** argv) {
           sm.f0_n = params.model.f0_n;
           lcm->publish("SHIFT_SUMMARY", &sm);
         }
-        if (!store_path.empty()) ctl::save_learned_state(store_path, learned_of(params, state, adapter, learned_shifts, version));
+        if (!store_path.empty()) ctl::save_learned_state(store_path, ctl::learned_state_of(params, state, adapter, learned_shifts, version));
       }
       if (duration_s > 0 && in.t_s >= duration_s) break;
       plant_done = port.sequence_done();

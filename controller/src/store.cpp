@@ -50,8 +50,155 @@ double positive(const json& st, const char* key) {
   return v;
 }
 
+// The adapter's block: every key is named in full in the messages ("adapter.window[3].dt_s").
+struct Block {
+  const json& j;
+  std::string where;
+  const json& at(const std::string& key) const {
+    if (!j.contains(key)) throw std::invalid_argument(fmt::format("'{}.{}' is missing", where, key));
+    return j.at(key);
+  }
+  std::string name(const std::string& key) const { return where + "." + key; }
+  double finite(const std::string& key) const {
+    const json& v = at(key);
+    if (!v.is_number() || !std::isfinite(v.get<double>()))
+      throw std::invalid_argument(fmt::format("'{}' must be a finite number", name(key)));
+    return v.get<double>();
+  }
+  int count(const std::string& key) const {
+    const json& v = at(key);
+    if (!v.is_number_integer() || v.get<int64_t>() < 0 || v.get<int64_t>() > 1000000000)
+      throw std::invalid_argument(fmt::format("'{}' must be a count (an integer >= 0)", name(key)));
+    return v.get<int>();
+  }
+  bool flag(const std::string& key) const {
+    const json& v = at(key);
+    if (!v.is_boolean()) throw std::invalid_argument(fmt::format("'{}' must be true or false", name(key)));
+    return v.get<bool>();
+  }
+  template <int N>
+  Eigen::Matrix<double, N, 1> vec(const std::string& key) const;
+  const json& array(const std::string& key, size_t max) const {
+    const json& v = at(key);
+    if (!v.is_array() || v.size() > max)
+      throw std::invalid_argument(fmt::format("'{}' must be a list of at most {} entries", name(key), max));
+    return v;
+  }
+};
+
+template <int N>
+Eigen::Matrix<double, N, 1> vec_of(const json& v, const std::string& name) {
+  if (!v.is_array() || v.size() != N) throw std::invalid_argument(fmt::format("'{}' must hold {} numbers", name, N));
+  Eigen::Matrix<double, N, 1> out;
+  for (int i = 0; i < N; ++i) {
+    if (!v[static_cast<size_t>(i)].is_number()) throw std::invalid_argument(fmt::format("'{}' must hold {} numbers", name, N));
+    out[i] = v[static_cast<size_t>(i)].get<double>();
+  }
+  if (!out.allFinite()) throw std::invalid_argument(fmt::format("'{}' has a non-finite entry", name));
+  return out;
+}
+
+template <int N>
+Eigen::Matrix<double, N, 1> Block::vec(const std::string& key) const {
+  return vec_of<N>(at(key), name(key));
+}
+
+template <int N>
+json vec_json(const Eigen::Matrix<double, N, 1>& v) {
+  json a = json::array();
+  for (int i = 0; i < N; ++i) a.push_back(v[i]);
+  return a;
+}
+
+// Bounds on what a sane writer produces: the window holds a few shifts of a few thousand
+// commands; more means a foreign or damaged file, refused before it is allocated and
+// re-run by the adapter on every update.
+constexpr size_t kMaxWindow = 256, kMaxCommands = 100000, kMaxPending = 256;
+constexpr double kMaxCommandPa = 1e8;
+
+json adapter_json(const AdapterMemory& m) {
+  json pending = json::array();
+  for (const auto& e : m.pending) pending.push_back(vec_json<2>(e));
+  json window = json::array();
+  for (const auto& w : m.window)
+    window.push_back(json{{"cmd_pa", w.cmd_pa}, {"t_detected_s", vec_json<2>(w.t_detected_s)}, {"dt_s", w.dt_s},
+                          {"oil_temp_c", w.oil_temp_c}});
+  return json{{"calibration", vec_json<3>(m.calibration)},
+              {"u", vec_json<3>(m.u)},
+              {"u_prev", vec_json<3>(m.u_prev)},
+              {"e_prev_s", vec_json<2>(m.e_prev)},
+              {"has_prev", m.has_prev},
+              {"jacobian_ready", m.jacobian_ready},
+              {"jacobian_updates", m.jacobian_updates},
+              {"f0_identified", m.f0_identified},
+              {"f0_identified_u", m.f0_identified_u},
+              {"updates", m.updates},
+              {"stalled", m.stalled},
+              {"resets", m.resets},
+              {"gain_origin", m.gain_origin},
+              {"best_error_s", m.best_error_s},
+              {"pending_s", pending},
+              {"active", json::array({m.active[0], m.active[1], m.active[2]})},
+              {"window", window}};
+}
+
+AdapterMemory read_adapter(const json& j) {
+  if (!j.is_object()) throw std::invalid_argument("'adapter' must be an object");
+  const Block b{j, "adapter"};
+  AdapterMemory m;
+  m.calibration = b.vec<3>("calibration");
+  if ((m.calibration.array() <= 0).any()) throw std::invalid_argument("'adapter.calibration' must be positive");
+  m.u = b.vec<3>("u");
+  m.u_prev = b.vec<3>("u_prev");
+  if ((m.u.array() <= 0).any() || (m.u_prev.array() <= 0).any())
+    throw std::invalid_argument("'adapter.u' and 'adapter.u_prev' must be positive");
+  m.e_prev = b.vec<2>("e_prev_s");
+  m.has_prev = b.flag("has_prev");
+  m.jacobian_ready = b.flag("jacobian_ready");
+  m.jacobian_updates = b.count("jacobian_updates");
+  m.f0_identified = b.flag("f0_identified");
+  m.f0_identified_u = b.finite("f0_identified_u");
+  if (m.f0_identified_u <= 0) throw std::invalid_argument("'adapter.f0_identified_u' must be positive");
+  m.updates = b.count("updates");
+  m.stalled = b.count("stalled");
+  m.resets = b.count("resets");
+  m.gain_origin = b.count("gain_origin");
+  if (m.gain_origin > m.updates) throw std::invalid_argument("'adapter.gain_origin' must not exceed 'adapter.updates'");
+  m.best_error_s = b.finite("best_error_s");
+  const json& pending = b.array("pending_s", kMaxPending);
+  for (size_t k = 0; k < pending.size(); ++k) m.pending.push_back(vec_of<2>(pending[k], fmt::format("adapter.pending_s[{}]", k)));
+  const json& act = b.at("active");
+  if (!act.is_array() || act.size() != 3) throw std::invalid_argument("'adapter.active' must hold 3 of -1, 0, 1");
+  for (int i = 0; i < 3; ++i) {
+    const json& v = act[static_cast<size_t>(i)];
+    if (!v.is_number_integer() || v.get<int>() < -1 || v.get<int>() > 1)
+      throw std::invalid_argument("'adapter.active' must hold 3 of -1, 0, 1");
+    m.active[i] = v.get<int>();
+  }
+  const json& window = b.array("window", kMaxWindow);
+  for (size_t k = 0; k < window.size(); ++k) {
+    const Block w{window[k], fmt::format("adapter.window[{}]", k)};
+    if (!w.j.is_object()) throw std::invalid_argument(fmt::format("'{}' must be an object", w.where));
+    WindowShift s;
+    const json& cmd = w.array("cmd_pa", kMaxCommands);
+    if (cmd.empty()) throw std::invalid_argument(fmt::format("'{}' must not be empty", w.name("cmd_pa")));
+    s.cmd_pa.reserve(cmd.size());
+    for (const json& v : cmd) {
+      if (!v.is_number() || !(std::abs(v.get<double>()) <= kMaxCommandPa))
+        throw std::invalid_argument(fmt::format("'{}' must hold pressures within +-{:g} Pa", w.name("cmd_pa"), kMaxCommandPa));
+      s.cmd_pa.push_back(v.get<double>());
+    }
+    s.t_detected_s = w.vec<2>("t_detected_s");
+    s.dt_s = w.finite("dt_s");
+    if (!(s.dt_s > 0 && s.dt_s < 1)) throw std::invalid_argument(fmt::format("'{}' must be within (0, 1) s", w.name("dt_s")));
+    s.oil_temp_c = w.finite("oil_temp_c");
+    m.window.push_back(std::move(s));
+  }
+  return m;
+}
+
 json state_json(const LearnedState& s) {
-  return json{{"k1", s.k1},
+  json j{{"k1", s.k1},
               {"k2", s.k2},
               {"f0_n", s.f0_n},
               {"eps_s_pa", s.eps_s_pa},
@@ -62,6 +209,8 @@ json state_json(const LearnedState& s) {
               {"covariance", json::array({matrix(s.covariance[0]), matrix(s.covariance[1])})},
               {"shifts", s.shifts},
               {"table_version", s.table_version}};
+  if (s.adapter) j["adapter"] = adapter_json(*s.adapter);
+  return j;
 }
 
 std::string crc_hex(const std::string& text) {
@@ -71,8 +220,24 @@ std::string crc_hex(const std::string& text) {
 
 }  // namespace
 
+bool AdapterMemory::operator==(const AdapterMemory& o) const {
+  auto same_window = [](const std::vector<WindowShift>& a, const std::vector<WindowShift>& b) {
+    if (a.size() != b.size()) return false;
+    for (size_t i = 0; i < a.size(); ++i)
+      if (a[i].cmd_pa != b[i].cmd_pa || a[i].t_detected_s != b[i].t_detected_s || a[i].dt_s != b[i].dt_s ||
+          a[i].oil_temp_c != b[i].oil_temp_c)
+        return false;
+    return true;
+  };
+  return calibration == o.calibration && u == o.u && u_prev == o.u_prev && e_prev == o.e_prev && has_prev == o.has_prev &&
+         jacobian_ready == o.jacobian_ready && f0_identified == o.f0_identified && f0_identified_u == o.f0_identified_u &&
+         jacobian_updates == o.jacobian_updates && updates == o.updates && stalled == o.stalled && resets == o.resets &&
+         gain_origin == o.gain_origin && best_error_s == o.best_error_s && pending == o.pending && active == o.active &&
+         same_window(window, o.window);
+}
+
 bool LearnedState::operator==(const LearnedState& o) const {
-  return k1 == o.k1 && k2 == o.k2 && f0_n == o.f0_n && eps_s_pa == o.eps_s_pa && p_s_pa == o.p_s_pa &&
+  return adapter == o.adapter && k1 == o.k1 && k2 == o.k2 && f0_n == o.f0_n && eps_s_pa == o.eps_s_pa && p_s_pa == o.p_s_pa &&
          s2_paps == o.s2_paps && p_s_samples_pa == o.p_s_samples_pa && jacobian == o.jacobian &&
          covariance[0] == o.covariance[0] && covariance[1] == o.covariance[1] && shifts == o.shifts &&
          table_version == o.table_version;
@@ -113,12 +278,15 @@ LoadResult parse_learned_state(const std::string& text, const std::string& sourc
     r.message = fmt::format("'{}' is not a clutch-hil learned-state file (no schema \"{}\")", source, kSchema);
     return r;
   }
-  if (!doc.contains("version") || !doc["version"].is_number_integer() || doc["version"].get<int>() != kLearnedStateVersion) {
+  if (!doc.contains("version") || !doc["version"].is_number_integer() || doc["version"].get<int>() < kOldestReadableVersion ||
+      doc["version"].get<int>() > kLearnedStateVersion) {
     r.status = LoadStatus::kWrongVersion;
-    r.message = fmt::format("learned state '{}' has version {}, this controller reads version {}", source,
-                            doc.contains("version") ? doc["version"].dump() : "none", kLearnedStateVersion);
+    r.message = fmt::format("learned state '{}' has version {}, this controller reads versions {} to {}", source,
+                            doc.contains("version") ? doc["version"].dump() : "none", kOldestReadableVersion,
+                            kLearnedStateVersion);
     return r;
   }
+  const int version = doc["version"].get<int>();
   if (!doc.contains("state") || !doc.contains("crc32") || !doc["crc32"].is_string() ||
       doc["crc32"].get<std::string>() != crc_hex(doc["state"].dump())) {
     r.status = LoadStatus::kBadChecksum;
@@ -143,7 +311,12 @@ LoadResult parse_learned_state(const std::string& text, const std::string& sourc
     s.shifts = st.at("shifts").get<int64_t>();
     s.table_version = st.at("table_version").get<int64_t>();
     if (s.shifts < 0 || s.table_version < 0) throw std::invalid_argument("'shifts' and 'table_version' must be >= 0");
+    if (version >= 2) {
+      if (!st.contains("adapter")) throw std::invalid_argument("'adapter' is missing (a version-2 file has it)");
+      s.adapter = read_adapter(st["adapter"]);
+    }
     r.status = LoadStatus::kOk;
+    r.version = version;
     r.state = s;
   } catch (const std::exception& e) {
     r.status = LoadStatus::kInvalid;

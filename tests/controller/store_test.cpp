@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <sstream>
 
@@ -26,7 +27,32 @@ LearnedState sample() {
   s.covariance[1](0, 1) = s.covariance[1](1, 0) = 0.1;
   s.shifts = 42;
   s.table_version = 7;
+  AdapterMemory& m = s.adapter.emplace();
+  m.calibration = Eigen::Vector3d(1.76e-10, 1.01e-7, 920.0);
+  m.u = Eigen::Vector3d(0.6818181818181818, 1.1386138613861385, 1.0125);
+  m.u_prev = Eigen::Vector3d(0.7, 1.1, 1.0125);
+  m.e_prev = Eigen::Vector2d(-0.0031, 0.0012);
+  m.has_prev = m.jacobian_ready = m.f0_identified = true;
+  m.f0_identified_u = 1.0125;
+  m.jacobian_updates = 5;
+  m.updates = 6;
+  m.stalled = 1;
+  m.resets = 0;
+  m.gain_origin = 2;
+  m.best_error_s = 0.0021;
+  m.pending = {Eigen::Vector2d(0.001, -0.002)};
+  m.active = Eigen::Vector3i(0, -1, 1);
+  m.window = {{{600e3, 600e3, 1.1e5, 1.0 / 3.0}, Eigen::Vector2d(0.121, 0.236), 0.002, 80},
+              {{600e3, 1.2e5}, Eigen::Vector2d(0.125, 0.24), 0.002, 79.5}};
   return s;
+}
+
+// The text of `s` as the version-1 controller wrote it (no adapter memory).
+std::string version1_text(LearnedState s) {
+  s.adapter.reset();
+  std::string text = serialize_learned_state(s);
+  text.replace(text.find("\"version\": 2"), 12, "\"version\": 1");
+  return text;
 }
 
 class StoreTest : public ::testing::Test {
@@ -55,7 +81,9 @@ TEST_F(StoreTest, RoundTripsExactly) {
   save_learned_state(path_, sample());
   const LoadResult r = load_learned_state(path_);
   ASSERT_EQ(r.status, LoadStatus::kOk) << r.message;
-  EXPECT_TRUE(*r.state == sample());
+  EXPECT_EQ(r.version, kLearnedStateVersion);
+  ASSERT_TRUE(r.state->adapter.has_value());
+  EXPECT_TRUE(*r.state == sample());  // the adapter's memory too, to the last bit
   // Nothing but the file itself is left in the folder (no temporary).
   EXPECT_EQ(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()), 1);
 }
@@ -86,11 +114,64 @@ TEST_F(StoreTest, TruncatedForeignAndFutureFilesAreRefusedByKind) {
   write("{\"name\": \"somebody else's file\"}");
   EXPECT_EQ(load_learned_state(path_).status, LoadStatus::kForeign);
   std::string future = good;
-  future.replace(future.find("\"version\": 1"), 12, "\"version\": 2");
+  future.replace(future.find("\"version\": 2"), 12, "\"version\": 3");
   write(future);
   const LoadResult r = load_learned_state(path_);
   EXPECT_EQ(r.status, LoadStatus::kWrongVersion);
-  EXPECT_NE(r.message.find("version 2"), std::string::npos);
+  EXPECT_NE(r.message.find("version 3"), std::string::npos);
+  EXPECT_NE(r.message.find("reads versions 1 to 2"), std::string::npos);
+}
+
+TEST_F(StoreTest, AVersionOneFileIsReadWithoutTheAdapterMemory) {
+  write(version1_text(sample()));
+  const LoadResult r = load_learned_state(path_);
+  ASSERT_EQ(r.status, LoadStatus::kOk) << r.message;
+  EXPECT_EQ(r.version, 1);
+  EXPECT_FALSE(r.state->adapter.has_value());
+  LearnedState expected = sample();
+  expected.adapter.reset();
+  EXPECT_TRUE(*r.state == expected);
+  // A version-2 file must carry the memory.
+  std::string v2 = version1_text(sample());
+  v2.replace(v2.find("\"version\": 1"), 12, "\"version\": 2");
+  write(v2);
+  const LoadResult bad = load_learned_state(path_);
+  EXPECT_EQ(bad.status, LoadStatus::kInvalid);
+  EXPECT_NE(bad.message.find("'adapter' is missing"), std::string::npos) << bad.message;
+}
+
+TEST_F(StoreTest, BadAdapterMemoryIsRefusedNamingTheEntry) {
+  struct Case {
+    const char* what;
+    std::function<void(AdapterMemory&)> spoil;
+    const char* message;
+  };
+  const Case cases[] = {
+      {"a command", [](AdapterMemory& m) { m.window[1].cmd_pa[0] = 1e12; }, "'adapter.window[1].cmd_pa' must hold pressures"},
+      {"no commands", [](AdapterMemory& m) { m.window[0].cmd_pa.clear(); }, "'adapter.window[0].cmd_pa' must not be empty"},
+      {"a step", [](AdapterMemory& m) { m.window[0].dt_s = 0; }, "'adapter.window[0].dt_s' must be within (0, 1) s"},
+      {"the calibration", [](AdapterMemory& m) { m.calibration[1] = -1; }, "'adapter.calibration' must be positive"},
+      {"theta0", [](AdapterMemory& m) { m.u[0] = 0; }, "'adapter.u' and 'adapter.u_prev' must be positive"},
+      {"a bound", [](AdapterMemory& m) { m.active[2] = 2; }, "'adapter.active' must hold 3 of -1, 0, 1"},
+      {"the schedule", [](AdapterMemory& m) { m.gain_origin = m.updates + 1; }, "'adapter.gain_origin' must not exceed"},
+      {"a count", [](AdapterMemory& m) { m.stalled = -1; }, "'adapter.stalled' must be a count"},
+  };
+  for (const Case& c : cases) {
+    LearnedState s = sample();
+    c.spoil(*s.adapter);
+    write(serialize_learned_state(s));  // checksummed faithfully: only the values are wrong
+    const LoadResult r = load_learned_state(path_);
+    EXPECT_EQ(r.status, LoadStatus::kInvalid) << c.what;
+    EXPECT_NE(r.message.find(c.message), std::string::npos) << c.what << ": " << r.message;
+    EXPECT_NE(r.message.find(path_), std::string::npos) << c.what;
+  }
+  // A window longer than any writer keeps is refused before it is re-run.
+  LearnedState s = sample();
+  s.adapter->window.assign(300, s.adapter->window[0]);
+  write(serialize_learned_state(s));
+  const LoadResult r = load_learned_state(path_);
+  EXPECT_EQ(r.status, LoadStatus::kInvalid);
+  EXPECT_NE(r.message.find("'adapter.window' must be a list of at most 256"), std::string::npos) << r.message;
 }
 
 TEST_F(StoreTest, OutOfRangeValuesWithAValidChecksumAreInvalid) {

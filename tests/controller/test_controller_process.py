@@ -1,6 +1,7 @@
 """The controller binary against the plant_rt binary over the socketcand hub, in lockstep:
 shifts complete with no frame rejected, the learned state is saved and loaded on the next
 run, a corrupt learned-state file is refused and kept aside, bad configs are refused."""
+import json
 import pathlib
 import re
 import subprocess
@@ -50,9 +51,13 @@ def test_hil_lockstep_over_the_hub_and_the_learned_state_persists(hub, tmp_path)
     for a in adapts:  # theta0 stays inside its physical bounds (0.25..4 of calibration)
         assert a.method == "kalman" and all(v > 0 for v in a.theta_after)
     assert store.exists()
-    # The next run starts from what the first learned.
+    saved = json.loads(store.read_text())
+    assert saved["version"] == 2 and len(saved["state"]["adapter"]["window"]) == 2
+    # The next run starts from what the first learned, the adapter's memory with it.
     ctl2, _, _ = hil_run(hub, tmp_path, store, shifts=1, tag="b")
-    assert re.search(r"learned state v2 from 2 shifts loaded", ctl2.stderr), ctl2.stderr
+    assert re.search(r"learned state v2 from 2 shifts loaded .*; adapter memory restored \(2 shifts in its window, "
+                     r"2 updates\)", ctl2.stderr), ctl2.stderr
+    assert len(json.loads(store.read_text())["state"]["adapter"]["window"]) == 3
 
 
 def test_a_corrupt_learned_state_is_refused_and_kept_aside(hub, tmp_path):

@@ -92,7 +92,7 @@ struct AdapterState {
   double best_error_s = 1e9;
   std::vector<Eigen::Vector2d> pending;  // errors since the last update (every n shifts)
   Eigen::Vector3i active{0, 0, 0};       // bounds active in the last step
-  std::vector<WindowShift> window;       // the last window_shifts shifts (not stored: refills)
+  std::vector<WindowShift> window;       // the last window_shifts shifts (stored: store.hpp)
 };
 
 // Settings for detected times with a scatter of their own (the plant's torque feedback):

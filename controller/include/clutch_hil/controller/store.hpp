@@ -2,8 +2,14 @@
 // estimate) persists across restarts, as a TCU keeps its adaptive tables in non-volatile
 // memory.
 //
-// File: JSON {"schema": "clutch-hil/learned-state", "version": 1, "crc32": "...",
-// "state": {...}}, the CRC-32 (zlib) taken over the canonical dump of "state". Writes are
+// File: JSON {"schema": "clutch-hil/learned-state", "version": 2, "crc32": "...",
+// "state": {...}}, the CRC-32 (zlib) taken over the canonical dump of "state". Version 2
+// adds the adapter's memory ("adapter": its window of recent shifts, its gain schedule and
+// stall bookkeeping): without it a restart cost the adapter its window, and its first
+// update after one stepped on a single shift's errors at the full gain, the noise the
+// window and the gain schedule are there to average (learning.hpp; LearningTest). A
+// version-1 file (no "adapter") is still read: theta0, theta1 and the Jacobian from it, the
+// adapter's memory from empty. Writes are
 // atomic (temporary file in the same folder, fsync, rename, fsync of the folder): a crash
 // leaves the old file or the new one, never half of one. A file that is missing, not
 // JSON, foreign, of another version, corrupt or with values out of range is refused with
@@ -15,9 +21,29 @@
 #include <string>
 #include <vector>
 
+#include "clutch_hil/controller/adapter.hpp"
+
 namespace clutch_hil::controller {
 
-inline constexpr int kLearnedStateVersion = 1;
+inline constexpr int kLearnedStateVersion = 2;
+inline constexpr int kOldestReadableVersion = 1;
+
+// The adapter's state beyond theta0's values and the Jacobian (AdapterState, adapter.hpp).
+// u is theta0 relative to `calibration`, kept exactly (k1 / calibration would not
+// round-trip to the last bit, and a restart should change nothing the adapter does).
+struct AdapterMemory {
+  Eigen::Vector3d calibration{0, 0, 0};  // K1 [m^3/(s Pa)], K2 [m^3/(s Pa^0.5)], F0 [N]
+  Eigen::Vector3d u{1, 1, 1}, u_prev{1, 1, 1};
+  Eigen::Vector2d e_prev{0, 0};          // s
+  bool has_prev = false, jacobian_ready = false, f0_identified = false;
+  double f0_identified_u = 1;
+  int jacobian_updates = 0, updates = 0, stalled = 0, resets = 0, gain_origin = 0;
+  double best_error_s = 1e9;
+  std::vector<Eigen::Vector2d> pending;  // s
+  Eigen::Vector3i active{0, 0, 0};
+  std::vector<WindowShift> window;
+  bool operator==(const AdapterMemory& o) const;
+};
 
 struct LearnedState {
   // theta0 (thesis 3.3): flow coefficients of the fill and the return-spring preload
@@ -34,6 +60,7 @@ struct LearnedState {
   Eigen::Matrix3d covariance[2] = {Eigen::Matrix3d::Identity(), Eigen::Matrix3d::Identity()};
   int64_t shifts = 0;          // shifts learned from
   int64_t table_version = 0;   // increments at each adaptation (TCU_Status.LearnedVersion)
+  std::optional<AdapterMemory> adapter;  // absent in version-1 files
   bool operator==(const LearnedState& o) const;
 };
 
@@ -43,6 +70,7 @@ const char* to_string(LoadStatus s);
 struct LoadResult {
   LoadStatus status = LoadStatus::kMissing;
   std::string message;  // what was wrong, naming the file
+  int version = 0;      // of the file read (kOk)
   std::optional<LearnedState> state;
 };
 
