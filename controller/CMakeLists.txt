@@ -21,10 +21,14 @@ add_library(clutch_closed_loop harness/closed_loop.cpp)
 target_include_directories(clutch_closed_loop PUBLIC harness)
 target_link_libraries(clutch_closed_loop PUBLIC clutch_controller_bus clutch_plant_bus)
 
+# The controller's config file (TOML, values with units): the binary's and campaign_run's.
 find_package(tomlplusplus REQUIRED)
+add_library(clutch_controller_config src/config.cpp)
+target_link_libraries(clutch_controller_config PUBLIC clutch_controller PRIVATE clutch_units tomlplusplus::tomlplusplus)
+
 add_executable(controller src/main.cpp)
-target_link_libraries(controller PRIVATE clutch_controller_bus clutch_lcm_types clutch_units CLI11::CLI11 tomlplusplus::tomlplusplus)
+target_link_libraries(controller PRIVATE clutch_controller_bus clutch_controller_config clutch_lcm_types CLI11::CLI11)
 
 # One robustness-campaign run (scripts/hil campaign runs many in parallel).
 add_executable(campaign_run tools/campaign_run.cpp)
-target_link_libraries(campaign_run PRIVATE clutch_closed_loop CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(campaign_run PRIVATE clutch_closed_loop clutch_controller_config CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -30,8 +30,9 @@ def test_campaign_writes_runs_summary_and_report(tmp_path):
     assert len(runs) == 3
     first = json.loads(runs[0].read_text())
     assert first["strategy"] == "adaptive" and len(first["shifts"]) == 4
-    # The initial condition reached the controller: the first shift's K1 is half the calibration's.
-    assert abs(first["shifts"][0]["k1"] / 1.76e-10 - 0.5) < 0.2
+    # The initial condition reached the controller: K1 started at half the calibration's, and
+    # the first update moves it by at most the adapter's max_step (50 %) from there.
+    assert 0.25 - 1e-9 <= first["shifts"][0]["k1"] / 1.76e-10 <= 0.75 + 1e-9
     s = json.loads((out / "summary.json").read_text())
     assert set(s["plants"]) == {"nominal", "x_max_plus10"}
     assert s["plants"]["nominal"]["runs"] == 1 and s["plants"]["x_max_plus10"]["runs"] == 1
@@ -75,3 +76,33 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     (tmp_path / "b").mkdir()
     p = campaign(tmp_path / "b", lines, "--", "--no-such-flag")
     assert p.returncode != 0 and "no-such-flag" in (p.stdout + p.stderr)
+
+
+def run_one(*args):
+    return subprocess.run([str(BUILD / "controller/campaign_run"), "--plant", "plant_rt/config/nominal.toml", "--shifts", "1",
+                           *args], cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
+def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[loops]\ntorque_phase = "30 ms"\nofg_margin = 1.05\n[adapter]\nwindow_shifts = 4\njacobian = "rls"\n')
+    r = run_one("--config", str(cfg), "--torque-phase", "0.045")
+    assert r.returncode == 0, r.stderr
+    c = json.loads(r.stdout)["controller"]
+    assert c["config"] == str(cfg)
+    assert c["torque_phase_s"] == 0.045  # the command line's
+    assert c["ofg_margin"] == 1.05 and c["adapter_window_shifts"] == 4 and c["adapter_jacobian"] == "rls"  # the file's
+    # Without a config, the controller's defaults.
+    d = json.loads(run_one().stdout)["controller"]
+    assert d["config"] is None and d["adapter_window_shifts"] == 8 and d["adapter_jacobian"] == "kalman"
+
+
+def test_campaign_run_refuses_a_bad_controller_config_naming_the_line(tmp_path):
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[loops]\n\nofg_margin = 0.9\n[strategy]\nadaptive = "yes"\n')
+    r = run_one("--config", str(cfg))
+    assert r.returncode == 2
+    assert f"{cfg}:5: strategy.adaptive must be true or false" in r.stderr, r.stderr
+    cfg.write_text('[loops]\nofg_margin = 0.9\n')
+    r = run_one("--config", str(cfg))
+    assert r.returncode == 2 and "loops.ofg_margin must be at least 1" in r.stderr, r.stderr

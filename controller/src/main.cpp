@@ -18,14 +18,13 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 #include <lcm/lcm-cpp.hpp>
-#include <toml++/toml.h>
 
 #include "clutch_hil/protocol/spread.hpp"
-#include "clutch_hil/units/quantity.hpp"
 
 #include "clutch_hil/adaptation_record_t.hpp"
 #include "clutch_hil/controller/adapter.hpp"
 #include "clutch_hil/controller/bus_port.hpp"
+#include "clutch_hil/controller/config.hpp"
 #include "clutch_hil/controller/learning.hpp"
 #include "clutch_hil/controller/store.hpp"
 #include "clutch_hil/estimator_state_t.hpp"
@@ -34,132 +33,11 @@
 
 namespace ctl = clutch_hil::controller;
 namespace proto = clutch_hil::protocol;
-namespace units = clutch_hil::units;
 
 namespace {
 std::atomic<bool> g_stop{false};
 void on_signal(int) { g_stop = true; }
 
-// The controller's config file: every key declared here, SI numbers; unknown keys and
-// wrong types are errors naming the key. [adapter] holds the theta0 adapter's settings.
-void load_config(const std::string& path, ctl::ControllerParams& p, ctl::AdapterParams& a) {
-  toml::table root;
-  try {
-    root = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    throw std::runtime_error(fmt::format("{}:{}: {}", path, e.source().begin.line, e.description()));
-  }
-  // Every key with its dimension: a plain number is SI, a string carries its unit
-  // ("20 psi", "45 ms"), as in the plant's config.
-  using units::Dim;
-  struct Key {
-    const char* section;
-    const char* key;
-    Dim dim;
-    double* target;
-    bool may_be_negative = false;  // a calibrated offset (the t34 "lag" is a lead by default)
-  };
-  const Key keys[] = {
-      {"model", "k1_fill", Dim::kFlowLaminar, &p.model.k1_fill},
-      {"model", "k2_fill", Dim::kFlowTurbulent, &p.model.k2_fill},
-      {"model", "k1_drain", Dim::kFlowLaminar, &p.model.k1_drain},
-      {"model", "k2_drain", Dim::kFlowTurbulent, &p.model.k2_drain},
-      {"model", "f0", Dim::kForce, &p.model.f0_n},
-      {"model", "x_max", Dim::kLength, &p.model.x_max_m},
-      {"model", "x_free", Dim::kLength, &p.model.x_free_m},
-      {"model", "k_return", Dim::kStiffness, &p.model.k_return_npm},
-      {"model", "k_iso", Dim::kStiffness, &p.model.k_iso_npm},
-      {"model", "area", Dim::kArea, &p.model.area_m2},
-      {"model", "region1", Dim::kTime, &p.model.region1_s},
-      {"model", "delay", Dim::kTime, &p.model.delay_s},
-      {"model", "region4_tau", Dim::kTime, &p.model.region4_tau_s},
-      {"shaper", "boost_pressure", Dim::kPressure, &p.shaper.boost_pa},
-      {"shaper", "baseline_boost", Dim::kTime, &p.shaper.baseline_boost_s},
-      {"shaper", "baseline_stroke_pressure", Dim::kPressure, &p.shaper.baseline_p_s_pa},
-      {"shaper", "boost_end_x_fraction", Dim::kFraction, &p.shaper.boost_end_x_fraction},
-      {"loops", "torque_phase", Dim::kTime, &p.loops.torque_phase_s},
-      {"loops", "torque_law_min", Dim::kTime, &p.loops.torque_law_min_s},
-      {"loops", "inertia_phase", Dim::kTime, &p.loops.inertia_phase_s},
-      {"loops", "lock_pressure", Dim::kPressure, &p.loops.lock_pa},
-      {"detector", "lag", Dim::kTime, &p.detector.lag_s, true},
-      {"detector", "t23_lag", Dim::kTime, &p.detector.t23_lag_s},
-      {"detector", "onset_lag", Dim::kTime, &p.onset.lag_s, true},
-      {"detector", "onset_threshold", Dim::kDimensionless, &p.onset.z},
-      {"detector", "onset_shape_tc", Dim::kTime, &p.onset.shape_tc_s},      // 0: a free step + ramp
-      {"detector", "onset_shape_ramp", Dim::kTime, &p.onset.shape_ramp_s},
-      {"schedule", "shift_speed_base", Dim::kSpeed, &p.shift_speed_base_mps},
-      {"schedule", "shift_speed_per_pedal", Dim::kSpeed, &p.shift_speed_per_pedal_mps},  // per unit of pedal
-      {"adapter", "damping", Dim::kDimensionless, &a.damping},    // lambda of (3.26), s^2 per unit^2
-      {"adapter", "max_step", Dim::kDimensionless, &a.max_step},  // per update, relative
-      {"adapter", "k_prior", Dim::kTime, &a.k_prior_s},           // s per unit of log K; 0: none
-  };
-  for (const auto& [section, node] : root) {
-    const toml::table* t = node.as_table();
-    if (!t) throw std::runtime_error(fmt::format("{}: '{}' must be a [section]", path, section.str()));
-    for (const auto& [key, value] : *t) {
-      const std::string s(section.str()), k(key.str());
-      const int line = static_cast<int>(value.source().begin.line);
-      if (s == "adapter" && k == "jacobian") {
-        const auto name = value.value<std::string>();
-        const auto m = name ? ctl::jacobian_method_named(*name) : std::nullopt;
-        if (!m) throw std::runtime_error(fmt::format("{}:{}: adapter.jacobian must be \"kalman\", \"rls\" or \"lms\"", path, line));
-        a.jacobian.method = *m;
-        continue;
-      }
-      int* count = s == "adapter" && k == "every_n_shifts" ? &a.every_n_shifts
-                   : s == "adapter" && k == "window_shifts" ? &a.window_shifts
-                                                            : nullptr;
-      if (count) {
-        const auto n = value.value_exact<int64_t>();
-        if (!n || *n < 1 || *n > 100)
-          throw std::runtime_error(fmt::format("{}:{}: {}.{} must be a whole number of shifts from 1 to 100", path, line, s, k));
-        *count = static_cast<int>(*n);
-        continue;
-      }
-      bool* flag = s == "strategy" && k == "adaptive"                ? &p.shaper.adaptive
-                   : s == "detector" && k == "driveline_observer"  ? &p.use_driveline_observer
-                   : s == "detector" && k == "t34_from_breakaway" ? &p.t34_from_breakaway
-                   : s == "adapter" && k == "identify_f0"         ? &a.identify_f0
-                                                                   : nullptr;
-      if (flag) {
-        if (!value.is_boolean()) throw std::runtime_error(fmt::format("{}: {}.{} must be true or false", path, s, k));
-        *flag = *value.value<bool>();
-        continue;
-      }
-      const Key* found = nullptr;
-      for (const Key& c : keys)
-        if (s == c.section && k == c.key) found = &c;
-      if (!found) throw std::runtime_error(fmt::format("{}:{}: unknown key '{}.{}'", path, value.source().begin.line, s, k));
-      const std::string name = s + "." + k;
-      double v = 0;
-      if (auto num = value.value<double>()) {
-        v = *num;
-      } else if (auto str = value.value<std::string>()) {
-        try {
-          v = units::quantity_si(*str, found->dim, name);
-        } catch (const units::QuantityError& e) {
-          throw std::runtime_error(fmt::format("{}:{}: {}", path, value.source().begin.line, e.what()));
-        }
-      } else {
-        throw std::runtime_error(fmt::format("{}:{}: {} must be a number (SI) or a \"value unit\" string, {}", path,
-                                             value.source().begin.line, name, units::dim_name(found->dim)));
-      }
-      if (!std::isfinite(v) || (v < 0 && !found->may_be_negative))
-        throw std::runtime_error(fmt::format("{}:{}: {} must be a non-negative finite value", path, value.source().begin.line, name));
-      if (found->dim == Dim::kFraction && v > 1)
-        throw std::runtime_error(fmt::format("{}:{}: {} must be a fraction from 0 to 1 (or 0 % to 100 %)", path,
-                                             value.source().begin.line, name));
-      *found->target = v;
-    }
-  }
-  if (p.model.x_free_m >= p.model.x_max_m) throw std::runtime_error(fmt::format("{}: model.x_free must be less than model.x_max", path));
-  if (!(a.max_step > 0)) throw std::runtime_error(fmt::format("{}: adapter.max_step must be positive", path));
-  // The phases' ramps divide by their durations.
-  if (!(p.loops.torque_phase_s > 0)) throw std::runtime_error(fmt::format("{}: loops.torque_phase must be positive", path));
-  if (!(p.loops.inertia_phase_s > 0)) throw std::runtime_error(fmt::format("{}: loops.inertia_phase must be positive", path));
-  if (p.onset.shape_tc_s > 0 && !(p.onset.shape_ramp_s > 0))
-    throw std::runtime_error(fmt::format("{}: detector.onset_shape_ramp must be positive while detector.onset_shape_tc is", path));
-}
 
 }  // namespace
 
@@ -204,7 +82,7 @@ int main(int argc, char** argv) {
   std::unique_ptr<proto::Transport> bus;
   std::unique_ptr<lcm::LCM> lcm;
   try {
-    if (!config_path.empty()) load_config(config_path, params, adapt);
+    if (!config_path.empty()) ctl::load_controller_config(config_path, params, adapt);
     if (app.count("--adapt-every")) adapt.every_n_shifts = adapt_every;
     if (app.count("--adapt-window")) adapt.window_shifts = adapt_window;
     if (app.count("--k-prior")) adapt.k_prior_s = k_prior_s;

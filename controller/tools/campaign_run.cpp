@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "closed_loop.hpp"
+#include "clutch_hil/controller/config.hpp"
 #include "clutch_hil/plant/config.hpp"
 
 using namespace clutch_hil;
@@ -40,7 +41,10 @@ int main(int argc, char** argv) {
   bool baseline = false;
   controller::AdapterParams adapter;
   std::string jacobian = "kalman";
+  std::string controller_cfg;
   app.add_option("--plant", plant_cfg, "plant config (TOML)")->required()->check(CLI::ExistingFile);
+  app.add_option("--config", controller_cfg, "controller config (TOML, as the controller binary's --config); "
+                 "the options below, when given, override it")->check(CLI::ExistingFile);
   app.add_option("--k1", k1_scale, "initial K1 (fill) as a multiple of the calibration")->check(CLI::Range(0.01, 100.0));
   app.add_option("--k2", k2_scale, "initial K2 (fill) as a multiple of the calibration")->check(CLI::Range(0.01, 100.0));
   app.add_option("--f0", f0_scale, "initial F0 as a multiple of the calibration")->check(CLI::Range(0.1, 10.0));
@@ -79,6 +83,10 @@ int main(int argc, char** argv) {
                  "the on-coming clutch keeps the torque phase's law at least this long after it began, s")
       ->check(CLI::Range(0.0, 0.5))
       ->capture_default_str();
+  double ofg_margin = controller::ClosedLoopParams{}.ofg_margin;
+  app.add_option("--ofg-margin", ofg_margin, "torque phase: the off-going clutch's capacity over the torque it must still carry")
+      ->check(CLI::Range(0.5, 3.0))
+      ->capture_default_str();
   app.add_flag("--noise-robust", robust, "adapter settings for noisy detected times (adapter.hpp noise_robust)");
   app.add_flag("--hold-f0", hold_f0, "adapt K1 and K2 only (F0 stays at its initial value)");
   app.add_option("--gain-decay", adapter.gain_decay, "k-th step scaled by N/(N+k); 0: full steps")
@@ -88,15 +96,31 @@ int main(int argc, char** argv) {
   harness::ClosedLoopConfig cfg;
   try {
     cfg.plant = plant::load_plant_config(plant_cfg);
+    if (!controller_cfg.empty()) {
+      controller::AdapterParams from_file;
+      controller::load_controller_config(controller_cfg, cfg.controller, from_file);
+      // The file's adapter settings, but for those given on this command line.
+      auto keep = [&](const char* option, auto& field, const auto& file_value) {
+        if (!app.count(option)) field = file_value;
+      };
+      keep("--adapt-every", adapter.every_n_shifts, from_file.every_n_shifts);
+      keep("--damping", adapter.damping, from_file.damping);
+      keep("--max-step", adapter.max_step, from_file.max_step);
+      keep("--window", adapter.window_shifts, from_file.window_shifts);
+      keep("--k-prior", adapter.k_prior_s, from_file.k_prior_s);
+      keep("--no-identify-f0", adapter.identify_f0, from_file.identify_f0);
+      if (!app.count("--jacobian")) jacobian = controller::to_string(from_file.jacobian.method);
+    }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "campaign_run: %s\n", e.what());
     return 2;
   }
   cfg.plant.sequence.repetitions = shifts;
-  cfg.controller.shaper.boost_end_x_fraction = boost_end_x;
-  cfg.controller.detector.t23_lag_s = t23_lag;
-  cfg.controller.loops.torque_phase_s = torque_phase;
-  cfg.controller.loops.torque_law_min_s = torque_law_min;
+  if (app.count("--boost-end-x")) cfg.controller.shaper.boost_end_x_fraction = boost_end_x;
+  if (app.count("--t23-lag")) cfg.controller.detector.t23_lag_s = t23_lag;
+  if (app.count("--torque-phase")) cfg.controller.loops.torque_phase_s = torque_phase;
+  if (app.count("--torque-law-min")) cfg.controller.loops.torque_law_min_s = torque_law_min;
+  if (app.count("--ofg-margin")) cfg.controller.loops.ofg_margin = ofg_margin;
   cfg.seed = seed;
   auto& model = cfg.controller.model;
   // The prior's reference is the calibration, not the initial condition the run starts from.
@@ -131,6 +155,17 @@ int main(int argc, char** argv) {
   out["initial"] = {{"k1", k1_scale}, {"k2", k2_scale}, {"f0", f0_scale}};
   out["strategy"] = baseline ? "baseline" : "adaptive";
   out["seed"] = seed;
+  // What the controller ran with, for the record (the config file's values and the overrides).
+  const auto& loops = cfg.controller.loops;
+  out["controller"] = {{"config", controller_cfg.empty() ? json(nullptr) : json(controller_cfg)},
+                       {"torque_phase_s", loops.torque_phase_s},
+                       {"torque_law_min_s", loops.torque_law_min_s},
+                       {"ofg_margin", loops.ofg_margin},
+                       {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},
+                       {"t23_lag_s", cfg.controller.detector.t23_lag_s},
+                       {"adapter_window_shifts", adapter.window_shifts},
+                       {"adapter_k_prior_s", adapter.k_prior_s},
+                       {"adapter_jacobian", jacobian}};
   out["rejected_frames"] = res.rejected_frames;
   out["sim_s"] = res.sim_s;  // simulated, and the wall time it took (lockstep speed in process)
   out["wall_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
