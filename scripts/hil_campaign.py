@@ -40,6 +40,7 @@ DEFAULT_PLANTS = ["plant_rt/config/nominal.toml"] + [
     for p in ("x_max", "x_free", "k_return", "k_iso")
     for s in ("plus", "minus")
 ]
+HARSH_MARGIN = 0.10  # a dip this fraction beyond the baseline's worst counts as rougher than the baseline
 # dip, peak and energy are judged on the plant's truth (true_*); the controller's own figures
 # (from the torque observer and its torque estimate) are kept beside them.
 QUALITY = ["shift_time_s", "fill_delay_s", "true_torque_dip_nm", "true_torque_peak_nm", "turbine_flare_radps",
@@ -190,6 +191,17 @@ def summarise(results: list[dict]) -> dict:
             return {q: median(v) for q, v in samples(runs, which).items()}
 
         learned, baseline = samples(ad, "learned"), samples(p["baseline"], "all")
+        first = samples(ad, "first")
+        # The tail the medians hide: a run from a poor initial model can open with shifts far
+        # rougher than anything the calibrated baseline does. Per run, the shifts whose dip
+        # is clearly beyond the baseline's worst (by HARSH_MARGIN of it: learned shifts
+        # scatter a little wider than the baseline's narrow band, which is not the point).
+        base_dips = baseline["true_torque_dip_nm"]
+        worst_base = max(base_dips) if base_dips else None
+        harsh = worst_base * (1 + HARSH_MARGIN) if worst_base is not None else None
+        beyond = [sum(1 for s in r["shifts"] if not s["aborted"] and s.get("true_torque_dip_nm") is not None
+                      and s["true_torque_dip_nm"] > harsh) for r in ad] if harsh is not None else []
+        first_dips = sorted(first["true_torque_dip_nm"])
 
         summary[name] = {
             "runs": len(ad),
@@ -208,6 +220,14 @@ def summarise(results: list[dict]) -> dict:
             "quality": {"baseline": quality(p["baseline"], "all"), "adaptive_first": quality(ad, "first"),
                         "adaptive_last": quality(ad, "last"), "adaptive_learned": quality(ad, "learned")},
             "learned_minus_baseline": {q: difference(learned[q], baseline[q]) for q in QUALITY},
+            "dip_tail": {
+                "baseline_max_nm": worst_base,
+                "first_p90_nm": first_dips[int(0.9 * len(first_dips))] if first_dips else None,
+                "first_max_nm": first_dips[-1] if first_dips else None,
+                "harsh_nm": harsh,
+                "runs_first_beyond_baseline": sum(1 for d in first_dips if harsh is not None and d > harsh),
+                "shifts_beyond_baseline": {"median": median(beyond), "max": max(beyond) if beyond else None,
+                                           "total": sum(beyond)}},
             "aborted_shifts": sum(s["aborted"] for r in ad for s in r["shifts"]),
             "rejected_frames": sum(r["rejected_frames"] for r in ad + p["baseline"]),
         }
@@ -278,6 +298,20 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float) -> str
             verdict = " (better)" if x["diff"] < -2 * x["se"] else " (worse)" if x["diff"] > 2 * x["se"] else ""
             cells.append(f"{fmt(x['diff'], scale, spec)} +- {fmt(2 * x['se'], scale, spec)}{verdict}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += ["", "## The dip's tail: the first adaptive shifts against the baseline's worst", "",
+              "The medians above hide the runs that start from a poor model: their first shifts can dip far deeper "
+              f"than any of the baseline's. 'Beyond' counts the shifts whose dip (the truth's) exceeds the baseline's "
+              f"worst shift by more than {100 * HARSH_MARGIN:.0f} % of it.", "",
+              "| plant | baseline worst N m | beyond, N m | first shift p90 N m | first shift worst N m | "
+              "runs whose first is beyond | shifts beyond per run (median / max / all runs) |",
+              "|---|---|---|---|---|---|---|"]
+    for name, p in summary.items():
+        t = p["dip_tail"]
+        b = t["shifts_beyond_baseline"]
+        lines.append(f"| {name} | {fmt(t['baseline_max_nm'])} | {fmt(t['harsh_nm'])} | {fmt(t['first_p90_nm'])} | "
+                     f"{fmt(t['first_max_nm'])} | "
+                     f"{t['runs_first_beyond_baseline']} of {p['runs']} | {fmt(b['median'], spec='.0f')} / "
+                     f"{fmt(b['max'], spec='.0f')} / {b['total']} |")
     if failed:
         lines += ["", f"## {len(failed)} runs failed", ""] + [f"- {f['run']}: {f['error']}" for f in failed]
     return "\n".join(lines) + "\n"

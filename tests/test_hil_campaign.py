@@ -3,6 +3,7 @@ summary counts add up, and a bad manifest is refused naming the line and the key
 import json
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -106,3 +107,26 @@ def test_campaign_run_refuses_a_bad_controller_config_naming_the_line(tmp_path):
     cfg.write_text('[loops]\nofg_margin = 0.9\n')
     r = run_one("--config", str(cfg))
     assert r.returncode == 2 and "loops.ofg_margin must be at least 1" in r.stderr, r.stderr
+
+
+def synthetic_run(strategy, dips):
+    shifts = [{"aborted": False, "k1": 1.76e-10, "k2": 1.01e-7, "f0_n": 920.0, "det_err_t23_s": 0.001,
+               "det_err_t34_s": 0.001, "shift_time_s": 0.5, "fill_delay_s": 0.12, "true_torque_dip_nm": d,
+               "true_torque_peak_nm": 140.0, "turbine_flare_radps": 4.0, "true_clutch_energy_j": 1700.0,
+               "torque_dip_nm": d} for d in dips]
+    return {"plant": "plant_rt/config/nominal.toml", "strategy": strategy, "converged": True, "converged_truth": True,
+            "shifts_to_converge": 3, "plant_f0_n": 920.0, "rejected_frames": 0, "shifts": shifts}
+
+
+def test_the_dip_tail_counts_shifts_clearly_rougher_than_the_baseline_worst():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import hil_campaign as h
+    results = [synthetic_run("baseline", [40.0, 42.0, 41.0]),
+               synthetic_run("adaptive", [80.0, 60.0, 46.0, 41.0]),   # two beyond 42 * 1.1 = 46.2
+               synthetic_run("adaptive", [46.1, 40.0, 40.0, 40.0])]   # none: within the margin
+    t = h.summarise(results)["nominal"]["dip_tail"]
+    assert t["baseline_max_nm"] == 42.0 and abs(t["harsh_nm"] - 46.2) < 1e-9
+    assert t["first_max_nm"] == 80.0 and t["runs_first_beyond_baseline"] == 1
+    assert t["shifts_beyond_baseline"] == {"median": 1.0, "max": 2, "total": 2}
+    report = h.report(h.summarise(results), [], 4, 1.0)
+    assert "| nominal | 42.0 | 46.2 | 80.0 | 80.0 | 1 of 2 | 1 / 2 / 2 |" in report

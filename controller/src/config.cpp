@@ -45,6 +45,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"shaper", "baseline_boost", Dim::kTime, &p.shaper.baseline_boost_s},
       {"shaper", "baseline_stroke_pressure", Dim::kPressure, &p.shaper.baseline_p_s_pa},
       {"shaper", "boost_end_x_fraction", Dim::kFraction, &p.shaper.boost_end_x_fraction},
+      {"shaper", "boost_max", Dim::kTime, &p.shaper.boost_max_s},  // the adaptive boost's safety cap
       {"loops", "torque_phase", Dim::kTime, &p.loops.torque_phase_s},
       {"loops", "torque_law_min", Dim::kTime, &p.loops.torque_law_min_s},
       {"loops", "inertia_phase", Dim::kTime, &p.loops.inertia_phase_s},
