@@ -320,7 +320,8 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
 // The torque phase's calibration trade (closed_loop.hpp, torque_phase_s): a 30 ms ramp
 // releases the off-going clutch sooner and cuts the output-torque dip (the plant's truth),
 // and with the on-coming clutch kept on the torque phase's law to 50 ms the onset's
-// refinement keeps its samples, so the record's t23 stays about as good.
+// refinement keeps its samples, so the record's t23 stays about as good. The default
+// (40 + 50 ms) sits between, where the campaign keeps x_free -10 %'s convergence.
 TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord) {
   struct Figures {
     double dip_nm = 0, shift_s = 0, t23_abs_err_s = 0;
@@ -353,8 +354,11 @@ TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord
                 law_min_s * 1e3, f.dip_nm, f.shift_s, f.t23_abs_err_s * 1e3, n);
     return f;
   };
-  const Figures long_ramp = run(0.05, 0), short_ramp = run(0.03, 0.05);
+  const controller::ClosedLoopParams defaults;
+  const Figures long_ramp = run(0.05, 0), short_ramp = run(0.03, 0.05),
+                by_default = run(defaults.torque_phase_s, defaults.torque_law_min_s);
   EXPECT_LT(short_ramp.dip_nm, long_ramp.dip_nm - 1.0);
+  EXPECT_LT(by_default.dip_nm, long_ramp.dip_nm - 0.5);  // the default takes most of the gain
   EXPECT_LT(short_ramp.shift_s, long_ramp.shift_s);
   EXPECT_LT(short_ramp.t23_abs_err_s, long_ramp.t23_abs_err_s + 0.002);
 }

@@ -45,13 +45,20 @@ struct ClosedLoopParams {
   // 9 plants, better on 3 / 6 (nominal +0.9 / -0.5 N m, absolute 47.2 / 44.8); shift time,
   // peak, flare and energy better on every plant either way; converged 225 / 223 of 225
   // (x_free -10 % 25 / 23, against the truth 24 / 24); t23 p95 6.6-10.7 / 8.1-11.6 ms.
-  // And with the calibrated controller (ClosedLoop.DetectionAgainstPlantTruthOnTheNinePlants)
-  // x_free -10 %'s t34 reads ~7 ms late with 30 + 50 ms (the off-going clutch breaks away
-  // ~2 ms after t34 in the one shift looked at, so the breakaway detector is late; why is
-  // not known yet). So the default stays 50 ms, and 30 + 50 ms is a calibration that
-  // trades those for the dip.
-  double torque_phase_s = 0.05;
-  double torque_law_min_s = 0;     // the on-coming clutch on the torque phase's law at least this long
+  // 40 + 50 ms, the default since session 8 (full campaign): dip worse than the baseline on
+  // 3 plants (K_is +10 % +0.9, x_free +10 % +2.3, x_max -10 % +0.7 N m), better on 5
+  // (nominal -0.2 +- 0.2, absolute 45.5), equal on 2; converged 225/225 (against the truth
+  // 225/225); t23 p95 8.3-11.8 ms; t34 p95 1.3-4.2 ms but x_free -10 % 8.6 (6.9 with 50 ms).
+  // Why t34 reads late there: the off-going clutch, released at the inertia phase's start,
+  // vents slowly (its ball check), and the faster ramp brings the piston to the plates
+  // sooner after the release: the clutch still has ~18 N m of capacity at t34 and breaks
+  // away 1-7 ms after it (1.7-3.2 ms with 50 ms; traced, calibrated controller, 16 shifts),
+  // and the breakaway is what the detector sees. A lower ofg_margin (1.0) leaves less
+  // capacity (the calibrated controller's t34 p95 4.0 -> 2.1 ms) but not on the campaign
+  // (x_free -10 % 8.5 ms). 40 + 55 ms loses the dip's gain (nominal +0.9 N m), and 30 +
+  // 50 ms costs x_free -10 %'s convergence (above).
+  double torque_phase_s = 0.04;
+  double torque_law_min_s = 0.05;  // the on-coming clutch on the torque phase's law at least this long
   double inertia_phase_s = 0.30;
   double kp_torque_papnm = 600, ki_torque_papnms = 15000;
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;
