@@ -10,7 +10,7 @@ add_library(clutch_controller src/bvls.cpp src/jacobian.cpp src/store.cpp src/es
 add_library(clutch_controller_bus src/bus_port.cpp)
 target_link_libraries(clutch_controller_bus PUBLIC clutch_controller clutch_protocol)
 target_include_directories(clutch_controller PUBLIC include)
-target_link_libraries(clutch_controller PUBLIC Eigen3::Eigen fmt::fmt PRIVATE ZLIB::ZLIB nlohmann_json::nlohmann_json)
+target_link_libraries(clutch_controller PUBLIC Eigen3::Eigen fmt::fmt Threads::Threads PRIVATE ZLIB::ZLIB nlohmann_json::nlohmann_json)
 
 # Solves bounded least-squares problems given as JSON lines (for the scipy cross-check).
 add_executable(bvls_check tools/bvls_check.cpp)

@@ -125,6 +125,17 @@ int main(int argc, char** argv) {
     }
   }
 
+  // Saved after each shift off the control loop's thread; a failed save is reported and
+  // flagged (TCU_Status.FaultFlags), and the controller goes on shifting.
+  std::unique_ptr<ctl::LearnedStateWriter> writer;
+  if (!store_path.empty()) writer = std::make_unique<ctl::LearnedStateWriter>(store_path);
+  auto report_store_errors = [&] {
+    if (!writer) return;
+    for (const std::string& e : writer->errors()) {
+      fmt::print(stderr, "controller: {}; the learned state in memory is kept and saved again after the next shift\n", e);
+      state.faults |= ctl::fault::kStoreWriteFailed;
+    }
+  };
   try {
     ctl::ControllerBusPort port(bus.get(), lockstep ? ctl::PortClock::kPlantPeriods : ctl::PortClock::kTransport);
     fmt::print(stderr, "controller: on {}, strategy {}{}\n", bus->describe(), params.shaper.adaptive ? "adaptive" : "calibrated baseline",
@@ -248,10 +259,16 @@ int main(int argc, char** argv) {
           sm.f0_n = params.model.f0_n;
           lcm->publish("SHIFT_SUMMARY", &sm);
         }
-        if (!store_path.empty()) ctl::save_learned_state(store_path, ctl::learned_state_of(params, state, adapter, learned_shifts, version));
+        if (writer) writer->submit(ctl::learned_state_of(params, state, adapter, learned_shifts, version));
       }
+      report_store_errors();
       if (duration_s > 0 && in.t_s >= duration_s) break;
       plant_done = port.sequence_done();
+    }
+    if (writer) {
+      writer->flush();
+      report_store_errors();
+      fmt::print(stderr, "controller: learned state saved {} times to {}\n", writer->written(), writer->path());
     }
     const auto c = port.counters();
     fmt::print(stderr, "controller: {} ticks, {} shifts ({} aborted); frames accepted {}, rejected {}, dropped {}", ticks,

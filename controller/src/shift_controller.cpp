@@ -108,7 +108,7 @@ uint16_t judge_inputs(ControllerState& s, const ControllerInputs& in, const Cont
   const uint64_t new_corrupt = in.corrupt_frames - std::min(in.corrupt_frames, s.corrupt_seen);
   s.corrupt_seen = in.corrupt_frames;
   if (new_corrupt >= p.corrupt_burst) faults |= fault::kCorruptFrames;
-  s.faults = faults | (s.faults & (fault::kStoreRefused | fault::kShiftTimeout));
+  s.faults = faults | (s.faults & (fault::kStoreRefused | fault::kShiftTimeout | fault::kStoreWriteFailed));
   return faults;
 }
 

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -377,6 +378,63 @@ void save_learned_state(const std::string& path, const LearnedState& s) {
   if (dfd >= 0) {
     ::fsync(dfd);
     ::close(dfd);
+  }
+}
+
+LearnedStateWriter::LearnedStateWriter(std::string path) : path_(std::move(path)), thread_([this] { run(); }) {}
+
+LearnedStateWriter::~LearnedStateWriter() {
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    stop_ = true;
+  }
+  cv_.notify_all();
+  thread_.join();
+}
+
+void LearnedStateWriter::submit(LearnedState s) {
+  {
+    std::lock_guard<std::mutex> lock(m_);
+    pending_ = std::move(s);
+  }
+  cv_.notify_all();
+}
+
+void LearnedStateWriter::flush() {
+  std::unique_lock<std::mutex> lock(m_);
+  cv_.wait(lock, [this] { return !pending_ && !busy_; });
+}
+
+std::vector<std::string> LearnedStateWriter::errors() {
+  std::lock_guard<std::mutex> lock(m_);
+  return std::exchange(errors_, {});
+}
+
+int64_t LearnedStateWriter::written() const {
+  std::lock_guard<std::mutex> lock(m_);
+  return written_;
+}
+
+void LearnedStateWriter::run() {
+  std::unique_lock<std::mutex> lock(m_);
+  for (;;) {
+    cv_.wait(lock, [this] { return pending_ || stop_; });
+    if (!pending_) return;  // stopping with nothing left to write
+    LearnedState s = std::move(*pending_);
+    pending_.reset();
+    busy_ = true;
+    lock.unlock();
+    std::string error;
+    try {
+      save_learned_state(path_, s);
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+    lock.lock();
+    busy_ = false;
+    if (error.empty()) ++written_;
+    else errors_.push_back(std::move(error));
+    cv_.notify_all();
   }
 }
 

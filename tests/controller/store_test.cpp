@@ -207,3 +207,46 @@ TEST_F(StoreTest, AFailedSaveKeepsTheOldFile) {
   EXPECT_FALSE(fs::exists(dir_ / ".blocked.tmp"));
   EXPECT_EQ(read(), before);
 }
+
+TEST_F(StoreTest, TheWriterSavesTheLatestStateOffTheCallersThread) {
+  std::vector<std::string> errors;
+  {
+    LearnedStateWriter w(path_);
+    for (int i = 1; i <= 50; ++i) {
+      LearnedState s = sample();
+      s.shifts = i;
+      w.submit(std::move(s));  // a burst: states superseded before their turn are skipped
+    }
+    w.flush();
+    const LoadResult r = load_learned_state(path_);
+    ASSERT_EQ(r.status, LoadStatus::kOk) << r.message;
+    EXPECT_EQ(r.state->shifts, 50);  // the latest, whole
+    EXPECT_GE(w.written(), 1);
+    EXPECT_LE(w.written(), 50);
+    LearnedState last = sample();
+    last.shifts = 51;
+    w.submit(last);  // left pending: the destructor writes it
+    errors = w.errors();
+  }
+  EXPECT_TRUE(errors.empty());
+  EXPECT_EQ(load_learned_state(path_).state->shifts, 51);
+}
+
+TEST_F(StoreTest, TheWritersFailuresAreReportedAndTheNextStateIsTriedAgain) {
+  const std::string dir = (dir_ / "later").string();
+  LearnedStateWriter w(dir + "/learned.json");
+  w.submit(sample());
+  w.flush();
+  const std::vector<std::string> errors = w.errors();
+  ASSERT_EQ(errors.size(), 1u);
+  EXPECT_NE(errors[0].find("cannot write learned state"), std::string::npos) << errors[0];
+  EXPECT_NE(errors[0].find(dir), std::string::npos) << errors[0];
+  EXPECT_TRUE(w.errors().empty());  // each failure reported once
+  EXPECT_EQ(w.written(), 0);
+  fs::create_directories(dir);  // the file system comes back
+  w.submit(sample());
+  w.flush();
+  EXPECT_TRUE(w.errors().empty());
+  EXPECT_EQ(w.written(), 1);
+  EXPECT_EQ(load_learned_state(dir + "/learned.json").status, LoadStatus::kOk);
+}

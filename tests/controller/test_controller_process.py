@@ -70,6 +70,18 @@ def test_a_corrupt_learned_state_is_refused_and_kept_aside(hub, tmp_path):
     assert "learned-state" in store.read_text() and "00000000" not in store.read_text()
 
 
+def test_a_failing_store_is_reported_and_flagged_and_the_controller_goes_on(hub, tmp_path):
+    store = tmp_path / "no-such-dir" / "learned.json"
+    ctl, _, log = hil_run(hub, tmp_path, store, shifts=2)
+    assert len(re.findall(r"^shift +\d+: ok", ctl.stdout, re.M)) == 2, ctl.stdout
+    assert "cannot write learned state" in ctl.stderr and "saved again after the next shift" in ctl.stderr, ctl.stderr
+    assert "learned state saved 0 times" in ctl.stderr
+    flags = [estimator_state_t.decode(e.data).fault_flags for e in lcm.EventLog(str(log), "r")
+             if e.channel == "ESTIMATOR_STATE"]
+    assert any(f & (1 << 8) for f in flags)  # TCU fault: store write failed (sticky)
+    assert not store.parent.exists()
+
+
 def adaptation_methods(log):
     return [adaptation_record_t.decode(e.data).method for e in lcm.EventLog(str(log), "r") if e.channel == "ADAPTATION"]
 

@@ -34,6 +34,7 @@ constexpr uint16_t kObserverInvalid = 1 << 4;
 constexpr uint16_t kCorruptFrames = 1 << 5;
 constexpr uint16_t kStoreRefused = 1 << 6;
 constexpr uint16_t kShiftTimeout = 1 << 7;
+constexpr uint16_t kStoreWriteFailed = 1 << 8;  // a save of the learned state failed (store.hpp)
 }  // namespace fault
 
 struct ControllerInputs {

@@ -17,8 +17,11 @@
 // moves it aside (path.refused-N) before the controller writes a fresh one.
 #pragma once
 #include <Eigen/Dense>
+#include <condition_variable>
+#include <mutex>
 #include <optional>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "clutch_hil/controller/adapter.hpp"
@@ -79,6 +82,39 @@ LoadResult load_learned_state(const std::string& path);
 void save_learned_state(const std::string& path, const LearnedState& s);
 // Renames a refused file to path.refused-N (the first free N) and returns the new name.
 std::string preserve_refused(const std::string& path);
+
+// Saves learned states on a thread of its own, so the control loop never waits on the
+// file system: the atomic save's fsyncs took 1.8-4.3 ms for the ~65 KB file on this
+// bench's disk (the control period is 2 ms), and far longer on flash. Latest wins: a
+// state superseded before its turn is not written (each holds everything learned, so
+// nothing is lost by skipping it). A failed save is kept as a message for errors(); the
+// next state is tried again.
+class LearnedStateWriter {
+ public:
+  explicit LearnedStateWriter(std::string path);
+  ~LearnedStateWriter();  // writes what is pending, then stops
+  LearnedStateWriter(const LearnedStateWriter&) = delete;
+  LearnedStateWriter& operator=(const LearnedStateWriter&) = delete;
+  // Hands the state over and returns at once (a move and a notify).
+  void submit(LearnedState s);
+  // Waits until every state submitted so far is written (or failed).
+  void flush();
+  // The failures since the last call, oldest first (never blocks on a save).
+  std::vector<std::string> errors();
+  int64_t written() const;  // saves completed
+  const std::string& path() const { return path_; }
+
+ private:
+  void run();
+  const std::string path_;
+  mutable std::mutex m_;
+  std::condition_variable cv_;
+  std::optional<LearnedState> pending_;
+  bool busy_ = false, stop_ = false;
+  int64_t written_ = 0;
+  std::vector<std::string> errors_;
+  std::thread thread_;
+};
 
 // The text form (for tests and tools): what save writes, what load parses.
 std::string serialize_learned_state(const LearnedState& s);
