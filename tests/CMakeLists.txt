@@ -58,7 +58,7 @@ gtest_discover_tests(units_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
 
 add_executable(controller_unit_tests controller/bvls_test.cpp controller/jacobian_test.cpp controller/store_test.cpp
   controller/estimator_test.cpp controller/sequencer_test.cpp controller/adapter_test.cpp controller/feedback_test.cpp
-  controller/driveline_observer_test.cpp controller/f0_identification_test.cpp)
+  controller/driveline_observer_test.cpp controller/f0_identification_test.cpp controller/shaper_test.cpp)
 target_link_libraries(controller_unit_tests PRIVATE clutch_controller GTest::gtest_main)
 gtest_discover_tests(controller_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
 

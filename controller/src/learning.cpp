@@ -8,6 +8,9 @@ std::optional<ShiftEvidence> learn_from_shift(ControllerState& s, ControllerPara
                                               const AdapterParams& ap, bool adapt_theta0) {
   const ShiftSummary& m = s.current;
   s.theta1 = learn_stroke_pressure(s.theta1, s.p_s_samples, s.shaper, p.shaper);
+  // The contact as declared in the loop, not the record's refined one: the refinement's
+  // window runs on into the hard rise of an over-boosted contact and reads it ~10 ms late.
+  if (!m.aborted) s.theta1 = learn_boost_cap(s.theta1, s.contact_samples_s, m.t23_declared_s, p.shaper);
   if (!adapt_theta0 || !p.shaper.adaptive || m.aborted || m.t23_s < 0 || m.t34_s < 0 || m.t23_hat_s < 0 || m.t34_hat_s < 0)
     return std::nullopt;
   const ShiftEvidence ev = shift_evidence(m, p.dt_s);
@@ -27,6 +30,8 @@ LearnedState learned_state_of(const ControllerParams& p, const ControllerState& 
   l.p_s_pa = s.theta1.p_s_pa;
   l.s2_paps = s.theta1.s2_paps;
   l.p_s_samples_pa = s.p_s_samples;
+  l.boost_cap_s = s.theta1.boost_cap_s;
+  l.contact_samples_s = s.contact_samples_s;
   l.jacobian = a.jac.j;
   l.covariance[0] = a.jac.p[0];
   l.covariance[1] = a.jac.p[1];
@@ -58,6 +63,8 @@ std::string apply_learned_state(const LearnedState& l, ControllerParams& p, Cont
   s.theta1.p_s_pa = l.p_s_pa;
   s.theta1.s2_paps = l.s2_paps;
   s.p_s_samples = l.p_s_samples_pa;
+  s.theta1.boost_cap_s = l.boost_cap_s;
+  s.contact_samples_s = l.contact_samples_s;
   const bool same_calibration = l.adapter && l.adapter->calibration == a.calibration;
   std::string note;
   if (same_calibration) {

@@ -1,5 +1,6 @@
 #include "clutch_hil/controller/shaper.hpp"
 
+#include <algorithm>
 #include <numeric>
 
 namespace clutch_hil::controller {
@@ -22,7 +23,8 @@ double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchMod
           p.boost_end_x_fraction > 0
               ? est.region >= 2 && est.x_m <= model.x_free_m + p.boost_end_x_fraction * (model.x_max_m - model.x_free_m)
               : est.region >= 2 && est.p_pa >= estimated_stroke_pressure_pa(model) - th.eps_s_pa;
-      end = lower || capacity || t - s.start_s >= p.boost_max_s;
+      end = lower || capacity || t - s.start_s >= p.boost_max_s ||
+            (p.learn_boost_cap && th.boost_cap_s > 0 && t - s.start_s >= th.boost_cap_s);
     } else {
       end = t - s.start_s >= p.baseline_boost_s;
     }
@@ -53,6 +55,19 @@ Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, con
   samples.push_back(s.converged_p_s_pa);
   while (static_cast<int>(samples.size()) > p.average_shifts) samples.erase(samples.begin());
   n.p_s_pa = std::accumulate(samples.begin(), samples.end(), 0.0) / static_cast<double>(samples.size());
+  return n;
+}
+
+Theta1 learn_boost_cap(const Theta1& th, std::vector<double>& samples, double t23_s, const ShaperParams& p) {
+  Theta1 n = th;
+  if (!p.adaptive || !p.learn_boost_cap || !(t23_s > 0)) return n;
+  samples.push_back(t23_s);
+  while (static_cast<int>(samples.size()) > std::max(1, p.boost_cap_shifts)) samples.erase(samples.begin());
+  std::vector<double> v = samples;
+  std::sort(v.begin(), v.end());
+  const size_t k = v.size();
+  const double median = k % 2 ? v[k / 2] : 0.5 * (v[k / 2 - 1] + v[k / 2]);
+  n.boost_cap_s = median - p.boost_cap_lead_s;
   return n;
 }
 

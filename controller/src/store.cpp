@@ -206,6 +206,8 @@ json state_json(const LearnedState& s) {
               {"p_s_pa", s.p_s_pa},
               {"s2_paps", s.s2_paps},
               {"p_s_samples_pa", s.p_s_samples_pa},
+              {"boost_cap_s", s.boost_cap_s},
+              {"contact_samples_s", s.contact_samples_s},
               {"jacobian", matrix(s.jacobian)},
               {"covariance", json::array({matrix(s.covariance[0]), matrix(s.covariance[1])})},
               {"shifts", s.shifts},
@@ -239,7 +241,8 @@ bool AdapterMemory::operator==(const AdapterMemory& o) const {
 
 bool LearnedState::operator==(const LearnedState& o) const {
   return adapter == o.adapter && k1 == o.k1 && k2 == o.k2 && f0_n == o.f0_n && eps_s_pa == o.eps_s_pa && p_s_pa == o.p_s_pa &&
-         s2_paps == o.s2_paps && p_s_samples_pa == o.p_s_samples_pa && jacobian == o.jacobian &&
+         s2_paps == o.s2_paps && p_s_samples_pa == o.p_s_samples_pa && boost_cap_s == o.boost_cap_s &&
+         contact_samples_s == o.contact_samples_s && jacobian == o.jacobian &&
          covariance[0] == o.covariance[0] && covariance[1] == o.covariance[1] && shifts == o.shifts &&
          table_version == o.table_version;
 }
@@ -304,6 +307,17 @@ LoadResult parse_learned_state(const std::string& text, const std::string& sourc
     s.p_s_pa = positive(st, "p_s_pa");
     s.s2_paps = st.at("s2_paps").get<double>();
     s.p_s_samples_pa = st.at("p_s_samples_pa").get<std::vector<double>>();
+    // Added within version 2 (absent from its first files): no cap, no samples.
+    if (st.contains("boost_cap_s")) {
+      s.boost_cap_s = st["boost_cap_s"].get<double>();
+      if (!std::isfinite(s.boost_cap_s) || s.boost_cap_s > 10) throw std::invalid_argument("'boost_cap_s' must be below 10 s");
+    }
+    if (st.contains("contact_samples_s")) {
+      s.contact_samples_s = st["contact_samples_s"].get<std::vector<double>>();
+      if (s.contact_samples_s.size() > 256) throw std::invalid_argument("'contact_samples_s' holds more than 256 entries");
+      for (double v : s.contact_samples_s)
+        if (!std::isfinite(v) || v <= 0 || v > 10) throw std::invalid_argument("'contact_samples_s' must hold times within (0, 10] s");
+    }
     read_matrix(st.at("jacobian"), s.jacobian, "jacobian");
     const json& cov = st.at("covariance");
     if (!cov.is_array() || cov.size() != 2) throw std::invalid_argument("'covariance' must hold two 3x3 matrices");

@@ -362,3 +362,43 @@ TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord
   EXPECT_LT(short_ramp.shift_s, long_ramp.shift_s);
   EXPECT_LT(short_ramp.t23_abs_err_s, long_ramp.t23_abs_err_s + 0.002);
 }
+
+// The learned boost cap (shaper.hpp, learn_boost_cap) against a slow initial model on
+// x_max -10 %: without it the model ends the boost well after the contact for shift after
+// shift (the adapter moves K1/K2 along their weak direction while the event times agree)
+// and the output torque dips deep; with it the boost ends within a few ms of the contact
+// from the second shift on.
+TEST(ClosedLoop, TheLearnedBoostCapEndsASlowModelsOverBoost) {
+  struct Figures {
+    double over_boost_s = 0, dip_nm = 0;
+  };
+  auto run = [](bool cap) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.repetitions = 8;
+    cfg.plant.onc.x_max_m *= 0.9;
+    controller::AdapterParams ap;
+    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
+    cfg.controller.model.k1_fill *= 0.5;
+    cfg.controller.shaper.learn_boost_cap = cap;
+    cfg.after_shift = harness::learning_hook(ap);
+    const auto r = harness::run_closed_loop(cfg);
+    Figures f;
+    int n = 0;
+    for (size_t i = 1; i < r.shifts.size(); ++i) {  // the first shift has no contact to learn from
+      const auto& s = r.shifts[i];
+      if (s.summary.aborted || s.truth.t23_s < 0) continue;
+      f.over_boost_s = std::max(f.over_boost_s, s.summary.boost_time_s - (s.truth.t23_s - s.summary.start_s));
+      f.dip_nm += s.truth_quality.torque_dip_nm;
+      ++n;
+    }
+    EXPECT_GE(n, 6);
+    f.dip_nm /= n;
+    std::printf("boost cap %s: worst boost end after the contact %+.1f ms, mean dip %.1f N m (shifts 2-8)\n",
+                cap ? "on " : "off", f.over_boost_s * 1e3, f.dip_nm);
+    return f;
+  };
+  const Figures off = run(false), on = run(true);
+  EXPECT_GT(off.over_boost_s, 0.010);
+  EXPECT_LT(on.over_boost_s, 0.008);  // the cap sits 2 ms after the detected contact
+  EXPECT_LT(on.dip_nm, off.dip_nm - 5.0);
+}

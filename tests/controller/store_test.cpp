@@ -22,6 +22,8 @@ LearnedState sample() {
   s.p_s_pa = 1.23e5;
   s.s2_paps = 1e5;
   s.p_s_samples_pa = {1.21e5, 1.24e5, 1.235e5};
+  s.boost_cap_s = 0.1234;
+  s.contact_samples_s = {0.121, 0.1274, 0.125};
   s.jacobian << -1e9, -2e6, 3e-4, -4e9, -5e6, 6e-4;
   s.covariance[0] = Eigen::Matrix3d::Identity() * 0.5;
   s.covariance[1](0, 1) = s.covariance[1](1, 0) = 0.1;
@@ -181,6 +183,10 @@ TEST_F(StoreTest, OutOfRangeValuesWithAValidChecksumAreInvalid) {
   const LoadResult r = load_learned_state(path_);
   EXPECT_EQ(r.status, LoadStatus::kInvalid);
   EXPECT_NE(r.message.find("'k1' must be positive"), std::string::npos);
+  s = sample();
+  s.contact_samples_s[1] = -0.1;
+  write(serialize_learned_state(s));
+  EXPECT_NE(load_learned_state(path_).message.find("'contact_samples_s' must hold times within (0, 10] s"), std::string::npos);
 }
 
 TEST_F(StoreTest, RefusedFileIsPreservedAsideBeforeAFreshSave) {

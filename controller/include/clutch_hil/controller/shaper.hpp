@@ -20,6 +20,9 @@ struct Theta1 {
   double eps_s_pa = 3e3;
   double p_s_pa = 112e3;
   double s2_paps = 60e3;
+  // Beyond the thesis: an upper limit on the boost learned from where the contact was
+  // detected (learn_boost_cap); s from the fill's start, < 0: none yet.
+  double boost_cap_s = -1;
 };
 
 struct ShaperParams {
@@ -41,6 +44,20 @@ struct ShaperParams {
   // is sharp and alike on all nine plants: t23 detection p50 5 ms / p95 19 ms against the
   // plant's truth (9 plants x 6 shifts), against 12 / 42 ms with the pressure domain.
   double boost_end_x_fraction = 0.05;
+  // The boost must end before the contact: a boost still on at the contact drives the
+  // piston through Region 3 at boost pressure, and the dip grows ~1 N m per ms of it
+  // (x_max -10 %, traced: +26 ms of over-boost 73 N m, +10 ms 55, 0 ms 47, -2 ms 46). A
+  // model whose K1/K2 split is off ends it late, and stays so while the two event times
+  // agree with it (the detected t23 moves with the contact's hardness). So the boost is
+  // also limited to the median of the last boost_cap_shifts detected contacts (as
+  // declared in the loop), less boost_cap_lead_s: evidence the model does not enter. The
+  // lead is negative: a learned boost ends ~4 ms before the detected contact, so a cap
+  // 2 ms after it binds only on an over-boost and leaves the fill profile the onset's shape
+  // is calibrated on alone. (A cap 4 ms before the contact bound on learned shifts too,
+  // their onsets then read badly: campaign t23 p95 up to 90 ms, 222/225 converged.)
+  bool learn_boost_cap = true;
+  int boost_cap_shifts = 3;
+  double boost_cap_lead_s = -0.002;
 };
 
 enum class ShaperStage { kBoost, kStroke, kDone };
@@ -70,5 +87,9 @@ double estimated_stroke_pressure_pa(const ClutchModelParams& model);
 Theta1 follow_theta0(const Theta1& th, std::vector<double>& samples, const ClutchModelParams& model);
 // After a shift: fold its converged value into theta1.P_s (average of recent shifts).
 Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, const ShaperState& s, const ShaperParams& p);
+// The boost cap after a shift whose contact was detected at t23_s (s from the fill start;
+// < 0: not detected, nothing learned): the median of the last boost_cap_shifts such
+// times, less the lead. `samples` is the history (kept by the caller, stored).
+Theta1 learn_boost_cap(const Theta1& th, std::vector<double>& samples, double t23_s, const ShaperParams& p);
 
 }  // namespace clutch_hil::controller
