@@ -238,8 +238,22 @@ def fmt(v, scale=1.0, spec=".1f"):
     return "-" if v is None else format(v * scale, spec)
 
 
-def report(summary: dict, failed: list[dict], shifts: int, wall_s: float) -> str:
-    lines = ["# Robustness campaign (thesis section 3.3.3)", "",
+def settings_line(settings: dict | None, tool_args: list[str]) -> str:
+    """What the controller ran with (campaign_run's 'controller' record), so a report says
+    which calibration its figures belong to."""
+    if not settings:
+        return "Controller settings: not recorded by these runs."
+    cfg = settings.get("config") or "the built-in defaults"
+    return (f"Controller settings: {cfg}; torque phase {1e3 * settings['torque_phase_s']:.0f} ms, its law held to "
+            f"{1e3 * settings['torque_law_min_s']:.0f} ms, off-going margin {settings['ofg_margin']:g}, adapter window "
+            f"{settings['adapter_window_shifts']} shifts, K prior {1e3 * settings['adapter_k_prior_s']:g} ms/unit, "
+            f"Jacobian {settings['adapter_jacobian']}"
+            + (f"; campaign_run arguments: `{' '.join(tool_args)}`." if tool_args else "."))
+
+
+def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settings: dict | None = None,
+           tool_args: list[str] = ()) -> str:
+    lines = ["# Robustness campaign (thesis section 3.3.3)", "", settings_line(settings, list(tool_args)), "",
              f"{sum(p['runs'] for p in summary.values())} adaptive runs of {shifts} shifts in {wall_s:.0f} s wall. "
              "Converged: |e_t23| and |e_t34| (model minus detected) within 5 ms on 3 consecutive shifts; "
              "'vs truth' applies the same rule to model minus the plant's truth.", "",
@@ -380,10 +394,11 @@ def main() -> int:
     sys.stderr.write("\n")
     wall = (datetime.datetime.now() - start).total_seconds()
     summary = summarise(results)
+    settings = next((r["controller"] for r in results if "controller" in r and r.get("strategy") == "adaptive"), None)
     (out / "summary.json").write_text(json.dumps({"shifts_per_run": a.shifts, "tool_args": a.tool_args, "wall_s": wall,
-                                                  "failed_runs": len(failed),
+                                                  "failed_runs": len(failed), "controller": settings,
                                                   "plants": summary}, indent=1) + "\n")
-    text = report(summary, failed, a.shifts, wall)
+    text = report(summary, failed, a.shifts, wall, settings, a.tool_args)
     (out / "report.md").write_text(text)
     print(text)
     print(f"hil campaign: report {out / 'report.md'}, summary {out / 'summary.json'}")

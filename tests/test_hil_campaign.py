@@ -71,6 +71,9 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     assert p.returncode == 0, p.stderr
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["tool_args"] == ["--max-step", "0.01", "--window", "1"]
+    assert s["controller"]["adapter_window_shifts"] == 1
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
     assert abs(run["shifts"][-1]["k1"] / 1.76e-10 - 0.5) < 0.5 * 0.05
     # A flag campaign_run does not know fails each run with its message, not silently.
