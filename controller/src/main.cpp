@@ -207,13 +207,16 @@ int main(int argc, char** argv) {
         ++shifts;
         if (m.aborted) ++aborted;
         // theta1 from every shift; theta0 every n shifts, from shifts where both times were detected.
-        const ctl::AdapterState before = adapter;
+        // What the adaptation record compares (not a copy of the state: its window holds the
+        // last shifts' command histories).
+        const Eigen::Vector3d u_before = adapter.u;
+        const int updates_before = adapter.updates, resets_before = adapter.resets;
         const std::optional<ctl::ShiftEvidence> used = ctl::learn_from_shift(state, params, adapter, adapt, !no_adapt);
         ++learned_shifts;
         ++version;
         if (used) {
           const ctl::ShiftEvidence& ev = *used;
-          if (lcm && adapter.updates != before.updates) {
+          if (lcm && adapter.updates != updates_before) {
             clutch_hil::adaptation_record_t rec{};
             rec.utime = proto::realtime_now_ns() / 1000;
             rec.update_index = adapter.updates;
@@ -221,13 +224,13 @@ int main(int argc, char** argv) {
             rec.e[0] = ev.e[0];
             rec.e[1] = ev.e[1];
             for (int i = 0; i < 3; ++i) {
-              rec.theta_before[i] = before.u[i] * before.calibration[i];
+              rec.theta_before[i] = u_before[i] * adapter.calibration[i];
               rec.theta_after[i] = adapter.u[i] * adapter.calibration[i];
               rec.active_bounds[i] = static_cast<int8_t>(adapter.active[i]);
               for (int r = 0; r < 2; ++r) rec.jacobian[r][i] = adapter.jac.j(r, i);
             }
             rec.method = ctl::to_string(adapt.jacobian.method);
-            rec.jacobian_reset = adapter.resets != before.resets;
+            rec.jacobian_reset = adapter.resets != resets_before;
             lcm->publish("ADAPTATION", &rec);
           }
         }

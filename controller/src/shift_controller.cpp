@@ -329,7 +329,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     case Phase::kTorque: {
       detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), detector_params(s, p));
       const double tt = std::max(0.0, s.turbine_torque_ref_nm);
-      const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.torque_phase_s);
+      const double frac = std::min(1.0, (in.t_s - s.t_torque_start_s) / p.loops.torque_phase_s);  // as its law's
       s.onc_cmd_pa = torque_phase_onc_pa(s, p, tt, in.t_s, onc_slip_radps, dt);
       const double still = std::max(p.loops.ofg_floor_nm, (tt - std::max(0.0, s.onc_torque_est_nm)) * p.loops.ofg_margin);
       s.ofg_cmd_pa = std::min(p.line_pa, p.ofg_map.pressure_for(still, 0.0));

@@ -420,7 +420,9 @@ void LearnedStateWriter::flush() {
 }
 
 std::vector<std::string> LearnedStateWriter::errors() {
+  if (!has_errors_.load(std::memory_order_acquire)) return {};
   std::lock_guard<std::mutex> lock(m_);
+  has_errors_.store(false, std::memory_order_relaxed);
   return std::exchange(errors_, {});
 }
 
@@ -447,7 +449,10 @@ void LearnedStateWriter::run() {
     lock.lock();
     busy_ = false;
     if (error.empty()) ++written_;
-    else errors_.push_back(std::move(error));
+    else {
+      errors_.push_back(std::move(error));
+      has_errors_.store(true, std::memory_order_release);
+    }
     cv_.notify_all();
   }
 }

@@ -17,6 +17,7 @@
 // moves it aside (path.refused-N) before the controller writes a fresh one.
 #pragma once
 #include <Eigen/Dense>
+#include <atomic>
 #include <condition_variable>
 #include <mutex>
 #include <optional>
@@ -101,7 +102,8 @@ class LearnedStateWriter {
   void submit(LearnedState s);
   // Waits until every state submitted so far is written (or failed).
   void flush();
-  // The failures since the last call, oldest first (never blocks on a save).
+  // The failures since the last call, oldest first (never blocks on a save; without a
+  // failure it takes no lock, so a control loop may ask every tick).
   std::vector<std::string> errors();
   int64_t written() const;  // saves completed
   const std::string& path() const { return path_; }
@@ -115,6 +117,7 @@ class LearnedStateWriter {
   bool busy_ = false, stop_ = false;
   int64_t written_ = 0;
   std::vector<std::string> errors_;
+  std::atomic<bool> has_errors_{false};
   std::thread thread_;
 };
 
