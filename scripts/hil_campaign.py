@@ -238,6 +238,16 @@ def fmt(v, scale=1.0, spec=".1f"):
     return "-" if v is None else format(v * scale, spec)
 
 
+def baseline_settings(settings: dict) -> str:
+    """The calibrated baseline's constants, where the runs recorded them."""
+    if "baseline_fill_s" not in settings:
+        return ""
+    fill = settings["baseline_fill_s"]
+    return (f"; the baseline's boost {1e3 * settings['baseline_boost_s']:.0f} ms, stroke pressure "
+            f"{settings['baseline_stroke_pressure_pa'] / 1e3:.0f} kPa, fill "
+            + (f"{1e3 * fill:.0f} ms" if fill > 0 else "ended by the detected t23"))
+
+
 def settings_line(settings: dict | None, tool_args: list[str]) -> str:
     """What the controller ran with (campaign_run's 'controller' record), so a report says
     which calibration its figures belong to."""
@@ -247,7 +257,7 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
     return (f"Controller settings: {cfg}; torque phase {1e3 * settings['torque_phase_s']:.0f} ms, its law held to "
             f"{1e3 * settings['torque_law_min_s']:.0f} ms, off-going margin {settings['ofg_margin']:g}, adapter window "
             f"{settings['adapter_window_shifts']} shifts, K prior {1e3 * settings['adapter_k_prior_s']:g} ms/unit, "
-            f"Jacobian {settings['adapter_jacobian']}"
+            f"Jacobian {settings['adapter_jacobian']}" + baseline_settings(settings)
             + (f"; campaign_run arguments: `{' '.join(tool_args)}`." if tool_args else "."))
 
 

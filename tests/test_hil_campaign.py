@@ -73,6 +73,7 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     assert s["tool_args"] == ["--max-step", "0.01", "--window", "1"]
     assert s["controller"]["adapter_window_shifts"] == 1
     report = (tmp_path / "out" / "report.md").read_text()
+    assert "the baseline's boost 100 ms, stroke pressure 140 kPa, fill 160 ms" in report
     assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
     assert abs(run["shifts"][-1]["k1"] / 1.76e-10 - 0.5) < 0.5 * 0.05
@@ -89,16 +90,19 @@ def run_one(*args):
 
 def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tmp_path):
     cfg = tmp_path / "c.toml"
-    cfg.write_text('[loops]\ntorque_phase = "30 ms"\nofg_margin = 1.05\n[adapter]\nwindow_shifts = 4\njacobian = "rls"\n')
+    cfg.write_text('[loops]\ntorque_phase = "30 ms"\nofg_margin = 1.05\n[adapter]\nwindow_shifts = 4\njacobian = "rls"\n'
+                   '[shaper]\nbaseline_fill = "170 ms"\n')
     r = run_one("--config", str(cfg), "--torque-phase", "0.045")
     assert r.returncode == 0, r.stderr
     c = json.loads(r.stdout)["controller"]
     assert c["config"] == str(cfg)
     assert c["torque_phase_s"] == 0.045  # the command line's
     assert c["ofg_margin"] == 1.05 and c["adapter_window_shifts"] == 4 and c["adapter_jacobian"] == "rls"  # the file's
+    assert c["baseline_fill_s"] == 0.17
     # Without a config, the controller's defaults.
     d = json.loads(run_one().stdout)["controller"]
     assert d["config"] is None and d["adapter_window_shifts"] == 8 and d["adapter_jacobian"] == "kalman"
+    assert d["baseline_fill_s"] == 0.16 and d["baseline_boost_s"] == 0.1
 
 
 def test_campaign_run_refuses_a_bad_controller_config_naming_the_line(tmp_path):

@@ -44,6 +44,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"shaper", "boost_pressure", Dim::kPressure, &p.shaper.boost_pa},
       {"shaper", "baseline_boost", Dim::kTime, &p.shaper.baseline_boost_s},
       {"shaper", "baseline_stroke_pressure", Dim::kPressure, &p.shaper.baseline_p_s_pa},
+      {"shaper", "baseline_fill", Dim::kTime, &p.shaper.baseline_fill_s},
       {"shaper", "boost_end_x_fraction", Dim::kFraction, &p.shaper.boost_end_x_fraction},
       {"shaper", "boost_max", Dim::kTime, &p.shaper.boost_max_s},  // the adaptive boost's safety cap
       {"loops", "torque_phase", Dim::kTime, &p.loops.torque_phase_s},
@@ -130,6 +131,11 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
   if (!(p.loops.ofg_margin >= 1.0))  // below 1 the off-going clutch slips while it must still hold: a flare
     throw std::runtime_error(fmt::format("{}: loops.ofg_margin must be at least 1", path));
   if (!(p.loops.inertia_phase_s > 0)) throw std::runtime_error(fmt::format("{}: loops.inertia_phase must be positive", path));
+  // The fill's end by the clock cannot come before the boost's (0: by the detected t23).
+  if (p.shaper.baseline_fill_s > 0 && p.shaper.baseline_fill_s < p.shaper.baseline_boost_s)
+    throw std::runtime_error(fmt::format("{}: shaper.baseline_fill must be 0 (the detected t23 ends the fill) or at least "
+                                         "shaper.baseline_boost",
+                                         path));
   if (p.onset.shape_tc_s > 0 && !(p.onset.shape_ramp_s > 0))
     throw std::runtime_error(fmt::format("{}: detector.onset_shape_ramp must be positive while detector.onset_shape_tc is", path));
 }

@@ -33,8 +33,10 @@ double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchMod
     s.boost_end_s = t;
     s.p_s_cmd_pa = !p.adaptive ? p.baseline_p_s_pa : (p.learn_p_s ? th.p_s_pa - p.undershoot_pa : th.p_s_pa);
   }
-  // The baseline waits for torque feedback; the adaptive shaper also trusts the model's t23.
-  if (s.stage == ShaperStage::kStroke && (p.adaptive ? capacity : t23_detected)) s.stage = ShaperStage::kDone;
+  // The adaptive shaper trusts the model's t23 or the detected one; the baseline its
+  // calibrated fill time (or, without one, torque feedback).
+  const bool filled = p.adaptive ? capacity : p.baseline_fill_s > 0 ? t - s.start_s >= p.baseline_fill_s : t23_detected;
+  if (s.stage == ShaperStage::kStroke && filled) s.stage = ShaperStage::kDone;
   if (s.stage == ShaperStage::kStroke && p.adaptive && p.learn_p_s && s.converged_p_s_pa < 0) {
     // Under-stroke technique: raise P_s while the model piston goes back; the value at
     // which it has moved forward again for a few ticks is this shift's P_s.

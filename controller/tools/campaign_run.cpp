@@ -165,7 +165,10 @@ int main(int argc, char** argv) {
                        {"t23_lag_s", cfg.controller.detector.t23_lag_s},
                        {"adapter_window_shifts", adapter.window_shifts},
                        {"adapter_k_prior_s", adapter.k_prior_s},
-                       {"adapter_jacobian", jacobian}};
+                       {"adapter_jacobian", jacobian},
+                       {"baseline_boost_s", cfg.controller.shaper.baseline_boost_s},
+                       {"baseline_stroke_pressure_pa", cfg.controller.shaper.baseline_p_s_pa},
+                       {"baseline_fill_s", cfg.controller.shaper.baseline_fill_s}};
   out["rejected_frames"] = res.rejected_frames;
   out["sim_s"] = res.sim_s;  // simulated, and the wall time it took (lockstep speed in process)
   out["wall_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();

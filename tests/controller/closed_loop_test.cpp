@@ -93,18 +93,30 @@ TEST(ClosedLoop, AdaptationOnAnOffNominalPlant) {
 }
 
 TEST(ClosedLoop, CalibratedBaselineStrategyAlsoShifts) {
-  // The production strategy of section 3.2 (boost time and stroke pressure constants,
-  // closed loop only from the torque feedback on): every result is compared with it.
+  // The production strategy of sections 2.2.2 and 3.2 (boost time, stroke pressure and the
+  // fill's end constants, all open loop until the torque phase; the torque and speed-ratio
+  // laws after it as the adaptive strategy's): every result is compared with it.
   harness::ClosedLoopConfig cfg;
   cfg.plant.sequence.repetitions = 4;
   cfg.controller.shaper.adaptive = false;
+  std::vector<double> torque_phase_start_s;  // per shift, from its start
+  cfg.on_tick = [&](const plant::PlantSim&, const controller::ControllerState& cs, const controller::ControllerInputs& in) {
+    if (cs.phase == controller::Phase::kTorque && torque_phase_start_s.size() == static_cast<size_t>(cs.current.index))
+      torque_phase_start_s.push_back(in.t_s - cs.current.start_s);
+  };
   const auto r = harness::run_closed_loop(cfg);
   print(r);
   ASSERT_EQ(r.shifts.size(), 4u);
+  ASSERT_EQ(torque_phase_start_s.size(), 4u);
   EXPECT_EQ(r.rejected_frames, 0u);
-  for (const auto& s : r.shifts) {
+  for (size_t i = 0; i < r.shifts.size(); ++i) {
+    const auto& s = r.shifts[i];
     EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
     EXPECT_NEAR(s.summary.boost_time_s, cfg.controller.shaper.baseline_boost_s, 0.004);
+    // The clock, not the detected torque, ends the fill (within a control period).
+    EXPECT_NEAR(torque_phase_start_s[i], cfg.controller.shaper.baseline_fill_s, 0.0025);
+    // Set to the nominal plant's contact: the clutch then is within ~10 ms of capacity.
+    EXPECT_NEAR(s.truth.t23_s - s.summary.start_s, cfg.controller.shaper.baseline_fill_s, 0.010);
   }
 }
 

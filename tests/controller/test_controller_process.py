@@ -100,7 +100,8 @@ def test_the_adapter_is_configured_by_its_section_and_a_flag_wins(hub, tmp_path)
 
 def test_controller_config_takes_units(tmp_path):
     cfg = tmp_path / "c.toml"
-    cfg.write_text('[shaper]\nbaseline_stroke_pressure = "20.3 psi"\nbaseline_boost = "100 ms"\nboost_end_x_fraction = "5 %"\n'
+    cfg.write_text('[shaper]\nbaseline_stroke_pressure = "20.3 psi"\nbaseline_boost = "100 ms"\nbaseline_fill = "0 ms"\n'
+                   'boost_end_x_fraction = "5 %"\n'
                    '[model]\nx_free = "0.6 mm"\nk1_fill = "1.76e-10 m3/(s*Pa)"\n'
                    '[detector]\nlag = "-11 ms"\nonset_lag = "-2 ms"\nonset_threshold = 5\ndriveline_observer = true\n'
                    't34_from_breakaway = false\n')
@@ -117,6 +118,8 @@ def test_controller_config_takes_units(tmp_path):
     ("[model]\nk1_fill = \"fast\"\n", 'model.k1_fill = "fast" does not start with a number'),
     ("[shaper]\nbaseline_boost = \"20 psi\"\n",
      "'psi' is a pressure (Pa), but shaper.baseline_boost is a time (s)"),
+    ("[shaper]\nbaseline_fill = \"90 ms\"\n",
+     "shaper.baseline_fill must be 0 (the detected t23 ends the fill) or at least shaper.baseline_boost"),
     ("[model]\nf0 = \"-5 N\"\n", "model.f0 must be a non-negative finite value"),
     ("[loops]\ntorque_phase = \"150 parsecs\"\n", "unknown unit 'parsecs' (expected a time (s))"),
     ("[loops]\ntorque_phase = \"0 ms\"\n", "loops.torque_phase must be positive"),

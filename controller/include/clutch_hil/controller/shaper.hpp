@@ -31,6 +31,14 @@ struct ShaperParams {
   double boost_max_s = 0.25;       // safety cap on the dynamic boost
   double baseline_boost_s = 0.100; // baseline: calibrated boost time
   double baseline_p_s_pa = 140e3;  // baseline: calibrated stroke pressure
+  // Baseline: the calibrated fill time, from the shift's start to where the torque phase's
+  // slope begins because the clutch is expected to carry torque by then (thesis 2.2.2 /
+  // 3.2: up to there the typical strategy is all open loop). Set to the nominal plant's
+  // contact under the baseline's boost and stroke pressure (0.153-0.162 s over seeds).
+  // 0: wait for the detected t23 instead; on the baseline's soft contact at 140 kPa the
+  // onset test reads it 15-170 ms late (the onset's shape is calibrated on the adaptive
+  // shaper's contact), which is a detector's limit, not the production strategy's.
+  double baseline_fill_s = 0.160;
   double undershoot_pa = 10e3;     // learning: P_s starts this far below the learned value
   double raise_paps = 400e3;       // learning: raise rate while the piston reverses
   int average_shifts = 5;          // learned P_s = mean of this many converged values
