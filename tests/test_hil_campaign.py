@@ -77,6 +77,10 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
     assert abs(run["shifts"][-1]["k1"] / 1.76e-10 - 0.5) < 0.5 * 0.05
+    # Each shift records its boost and where it ended against the plant's contact.
+    for sh in run["shifts"]:
+        assert 0.05 < sh["boost_time_s"] < 0.25
+        assert abs(sh["over_boost_s"] - (sh["boost_time_s"] - sh["fill_delay_s"])) < 1e-9
     # A flag campaign_run does not know fails each run with its message, not silently.
     (tmp_path / "b").mkdir()
     p = campaign(tmp_path / "b", lines, "--", "--no-such-flag")
