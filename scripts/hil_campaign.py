@@ -44,7 +44,7 @@ HARSH_MARGIN = 0.10  # a dip this fraction beyond the baseline's worst counts as
 # dip, peak and energy are judged on the plant's truth (true_*); the controller's own figures
 # (from the torque observer and its torque estimate) are kept beside them.
 QUALITY = ["shift_time_s", "fill_delay_s", "true_torque_dip_nm", "true_torque_peak_nm", "turbine_flare_radps",
-           "true_clutch_energy_j", "torque_dip_nm", "torque_peak_nm", "clutch_energy_j"]
+           "true_clutch_energy_j", "torque_dip_nm", "torque_peak_nm", "clutch_energy_j", "over_boost_s"]
 FLOW_DP_PA = 200e3
 # "After learning" is the last this many shifts of every run, pooled: one shift's dip
 # scatters by ~5 N m (sd), so the median of 25 last shifts alone moves by ~1.5 N m between
@@ -202,6 +202,9 @@ def summarise(results: list[dict]) -> dict:
         beyond = [sum(1 for s in r["shifts"] if not s["aborted"] and s.get("true_torque_dip_nm") is not None
                       and s["true_torque_dip_nm"] > harsh) for r in ad] if harsh is not None else []
         first_dips = sorted(first["true_torque_dip_nm"])
+        # Why a first shift dips: the boost still on at the contact (campaign_run's over_boost_s,
+        # the boost's end minus the plant's contact; older runs do not record it).
+        first_over = sorted(first["over_boost_s"])
 
         summary[name] = {
             "runs": len(ad),
@@ -224,6 +227,7 @@ def summarise(results: list[dict]) -> dict:
                 "baseline_max_nm": worst_base,
                 "first_p90_nm": first_dips[int(0.9 * len(first_dips))] if first_dips else None,
                 "first_max_nm": first_dips[-1] if first_dips else None,
+                "first_over_boost_p90_s": first_over[int(0.9 * len(first_over))] if first_over else None,
                 "harsh_nm": harsh,
                 "runs_first_beyond_baseline": sum(1 for d in first_dips if harsh is not None and d > harsh),
                 "shifts_beyond_baseline": {"median": median(beyond), "max": max(beyond) if beyond else None,
@@ -294,8 +298,10 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settin
               "adaptive shifts (medians over runs)", "",
               "Dip, peak and energy are the plant's truth (output-shaft torque, on-coming clutch); "
               "'dip, observer' is the controller's own reading through the torque observer.", "",
-              "| plant | strategy | shift time s | fill delay s | dip N m | peak N m | flare rad/s | energy J | dip, observer N m |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "'Boost end' is the boost's end minus the plant's contact (positive: still on at the contact).", "",
+              "| plant | strategy | shift time s | fill delay s | dip N m | peak N m | flare rad/s | energy J | dip, observer N m "
+              "| boost end ms |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for name, p in summary.items():
         for label, key in (("baseline", "baseline"), ("adaptive, first", "adaptive_first"),
                            (f"adaptive, last {LEARNED_SHIFTS}", "adaptive_learned")):
@@ -303,7 +309,7 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settin
             lines.append(f"| {name} | {label} | {fmt(q['shift_time_s'], spec='.3f')} | {fmt(q['fill_delay_s'], spec='.3f')} | "
                          f"{fmt(q['true_torque_dip_nm'])} | {fmt(q['true_torque_peak_nm'])} | "
                          f"{fmt(q['turbine_flare_radps'])} | {fmt(q['true_clutch_energy_j'], spec='.0f')} | "
-                         f"{fmt(q['torque_dip_nm'])} |")
+                         f"{fmt(q['torque_dip_nm'])} | {fmt(q.get('over_boost_s'), 1e3)} |")
     lines += ["", f"## After learning minus the baseline (means of the last {LEARNED_SHIFTS} adaptive shifts of every run "
               "against all the baseline's shifts, +- 2 standard errors)", "",
               "Negative is better for every column; '(better)' / '(worse)' where the difference exceeds 2 SE.", "",
@@ -327,15 +333,15 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settin
               f"than any of the baseline's. 'Beyond' counts the shifts whose dip (the truth's) exceeds the baseline's "
               f"worst shift by more than {100 * HARSH_MARGIN:.0f} % of it.", "",
               "| plant | baseline worst N m | beyond, N m | first shift p90 N m | first shift worst N m | "
-              "runs whose first is beyond | shifts beyond per run (median / max / all runs) |",
-              "|---|---|---|---|---|---|---|"]
+              "runs whose first is beyond | shifts beyond per run (median / max / all runs) | first shift's boost end p90 ms |",
+              "|---|---|---|---|---|---|---|---|"]
     for name, p in summary.items():
         t = p["dip_tail"]
         b = t["shifts_beyond_baseline"]
         lines.append(f"| {name} | {fmt(t['baseline_max_nm'])} | {fmt(t['harsh_nm'])} | {fmt(t['first_p90_nm'])} | "
                      f"{fmt(t['first_max_nm'])} | "
                      f"{t['runs_first_beyond_baseline']} of {p['runs']} | {fmt(b['median'], spec='.0f')} / "
-                     f"{fmt(b['max'], spec='.0f')} / {b['total']} |")
+                     f"{fmt(b['max'], spec='.0f')} / {b['total']} | {fmt(t.get('first_over_boost_p90_s'), 1e3)} |")
     if failed:
         lines += ["", f"## {len(failed)} runs failed", ""] + [f"- {f['run']}: {f['error']}" for f in failed]
     return "\n".join(lines) + "\n"

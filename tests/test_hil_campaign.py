@@ -120,11 +120,12 @@ def test_campaign_run_refuses_a_bad_controller_config_naming_the_line(tmp_path):
     assert r.returncode == 2 and "loops.ofg_margin must be at least 1" in r.stderr, r.stderr
 
 
-def synthetic_run(strategy, dips):
+def synthetic_run(strategy, dips, over_boost_s=None):
+    over_boost_s = over_boost_s or [-0.004] * len(dips)
     shifts = [{"aborted": False, "k1": 1.76e-10, "k2": 1.01e-7, "f0_n": 920.0, "det_err_t23_s": 0.001,
                "det_err_t34_s": 0.001, "shift_time_s": 0.5, "fill_delay_s": 0.12, "true_torque_dip_nm": d,
                "true_torque_peak_nm": 140.0, "turbine_flare_radps": 4.0, "true_clutch_energy_j": 1700.0,
-               "torque_dip_nm": d} for d in dips]
+               "torque_dip_nm": d, "over_boost_s": ob} for d, ob in zip(dips, over_boost_s)]
     return {"plant": "plant_rt/config/nominal.toml", "strategy": strategy, "converged": True, "converged_truth": True,
             "shifts_to_converge": 3, "plant_f0_n": 920.0, "rejected_frames": 0, "shifts": shifts}
 
@@ -133,11 +134,16 @@ def test_the_dip_tail_counts_shifts_clearly_rougher_than_the_baseline_worst():
     sys.path.insert(0, str(ROOT / "scripts"))
     import hil_campaign as h
     results = [synthetic_run("baseline", [40.0, 42.0, 41.0]),
-               synthetic_run("adaptive", [80.0, 60.0, 46.0, 41.0]),   # two beyond 42 * 1.1 = 46.2
+               synthetic_run("adaptive", [80.0, 60.0, 46.0, 41.0],    # two beyond 42 * 1.1 = 46.2
+                             [0.025, 0.008, -0.002, -0.004]),           # the first shift over-boosted
                synthetic_run("adaptive", [46.1, 40.0, 40.0, 40.0])]   # none: within the margin
     t = h.summarise(results)["nominal"]["dip_tail"]
     assert t["baseline_max_nm"] == 42.0 and abs(t["harsh_nm"] - 46.2) < 1e-9
     assert t["first_max_nm"] == 80.0 and t["runs_first_beyond_baseline"] == 1
     assert t["shifts_beyond_baseline"] == {"median": 1.0, "max": 2, "total": 2}
     report = h.report(h.summarise(results), [], 4, 1.0)
-    assert "| nominal | 42.0 | 46.2 | 80.0 | 80.0 | 1 of 2 | 1 / 2 / 2 |" in report
+    assert "| nominal | 42.0 | 46.2 | 80.0 | 80.0 | 1 of 2 | 1 / 2 / 2 | 25.0 |" in report
+    # The boost's end against the contact rides in the quality table (learned: the last shifts).
+    q = h.summarise(results)["nominal"]["quality"]
+    assert abs(q["adaptive_first"]["over_boost_s"] - (0.025 - 0.004) / 2) < 1e-12
+    assert "| boost end ms |" in report
