@@ -259,7 +259,9 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
         return "Controller settings: not recorded by these runs."
     cfg = settings.get("config") or "the built-in defaults"
     return (f"Controller settings: {cfg}; torque phase {1e3 * settings['torque_phase_s']:.0f} ms, its law held to "
-            f"{1e3 * settings['torque_law_min_s']:.0f} ms, off-going margin {settings['ofg_margin']:g}, adapter window "
+            f"{1e3 * settings['torque_law_min_s']:.0f} ms, off-going margin {settings['ofg_margin']:g}"
+            + (f", Region-3 drive {settings['region3_drive_pa'] / 1e3:.0f} kPa" if "region3_drive_pa" in settings else "")
+            + f", adapter window "
             f"{settings['adapter_window_shifts']} shifts, K prior {1e3 * settings['adapter_k_prior_s']:g} ms/unit, "
             f"Jacobian {settings['adapter_jacobian']}" + baseline_settings(settings)
             + (f"; campaign_run arguments: `{' '.join(tool_args)}`." if tool_args else "."))

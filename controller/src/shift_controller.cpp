@@ -37,9 +37,18 @@ double region3_ceiling_nm(const ControllerParams& p, double slip_radps) {
 
 bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
 
+// The Region-3 drive's floor under the on-coming command (closed_loop.hpp,
+// region3_drive_pa); 0 where it does not apply.
+double region3_drive_floor_pa(const ControllerState& s, const ControllerParams& p, double slip_radps) {
+  const bool over_boosted = s.shaper.boost_end_s > s.detector.t23_s + 2 * p.loops.region3_drive_trust_s;
+  const bool on = p.loops.region3_drive_pa > 0 && p.shaper.adaptive && s.theta1.region3_drive && s.detector.t23_s >= 0 &&
+                  s.detector.t34_s < 0 && s.est.t34_s < 0 && !over_boosted;
+  return on ? p.onc_map.pressure_for(region3_ceiling_nm(p, slip_radps), slip_radps) + p.loops.region3_drive_pa : 0.0;
+}
+
 // The torque phase's on-coming command: the Region-4 feed-forward of the torque ramp plus
 // the PI on its error, never below the last stroke command (the piston must keep stroking
-// until it carries torque; a dip here stalls it in Region 3).
+// until it carries torque; a dip here stalls it in Region 3) nor the Region-3 drive's floor.
 double torque_phase_onc_pa(ControllerState& s, const ControllerParams& p, double tt_nm, double t_s, double slip_radps,
                            double dt) {
   const double frac = std::min(1.0, (t_s - s.t_torque_start_s) / p.loops.torque_phase_s);
@@ -47,7 +56,8 @@ double torque_phase_onc_pa(ControllerState& s, const ControllerParams& p, double
   const double ff = p.onc_map.pressure_for(target, slip_radps);
   const double fb = s.torque_pi.step(target - s.onc_torque_est_nm, dt, p.loops.kp_torque_papnm, p.loops.ki_torque_papnms,
                                      -300e3, 300e3);
-  return std::clamp(std::max(ff + fb, s.stroke_floor_pa), 0.0, p.line_pa);
+  const double floor = std::max(s.stroke_floor_pa, region3_drive_floor_pa(s, p, slip_radps));
+  return std::clamp(std::max(ff + fb, floor), 0.0, p.line_pa);
 }
 
 // The on-coming clutch keeps the torque phase's law into the inertia phase for
@@ -376,7 +386,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / p.loops.inertia_phase_s;  // rad/s^2
         const double ff = p.onc_map.pressure_for(tt + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
         const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);
-        s.onc_cmd_pa = std::clamp(ff + fb, 0.0, p.line_pa);
+        s.onc_cmd_pa = std::clamp(std::max(ff + fb, region3_drive_floor_pa(s, p, onc_slip_radps)), 0.0, p.line_pa);
       }
       s.ofg_cmd_pa = 0;
       // Samples for F0 once the clutch is at the plates and the off-going one has vented.

@@ -208,6 +208,7 @@ json state_json(const LearnedState& s) {
               {"p_s_samples_pa", s.p_s_samples_pa},
               {"boost_cap_s", s.boost_cap_s},
               {"contact_samples_s", s.contact_samples_s},
+              {"region3_drive", s.region3_drive},
               {"jacobian", matrix(s.jacobian)},
               {"covariance", json::array({matrix(s.covariance[0]), matrix(s.covariance[1])})},
               {"shifts", s.shifts},
@@ -242,7 +243,7 @@ bool AdapterMemory::operator==(const AdapterMemory& o) const {
 bool LearnedState::operator==(const LearnedState& o) const {
   return adapter == o.adapter && k1 == o.k1 && k2 == o.k2 && f0_n == o.f0_n && eps_s_pa == o.eps_s_pa && p_s_pa == o.p_s_pa &&
          s2_paps == o.s2_paps && p_s_samples_pa == o.p_s_samples_pa && boost_cap_s == o.boost_cap_s &&
-         contact_samples_s == o.contact_samples_s && jacobian == o.jacobian &&
+         contact_samples_s == o.contact_samples_s && region3_drive == o.region3_drive && jacobian == o.jacobian &&
          covariance[0] == o.covariance[0] && covariance[1] == o.covariance[1] && shifts == o.shifts &&
          table_version == o.table_version;
 }
@@ -311,6 +312,10 @@ LoadResult parse_learned_state(const std::string& text, const std::string& sourc
     if (st.contains("boost_cap_s")) {
       s.boost_cap_s = st["boost_cap_s"].get<double>();
       if (!std::isfinite(s.boost_cap_s) || s.boost_cap_s > 10) throw std::invalid_argument("'boost_cap_s' must be below 10 s");
+    }
+    if (st.contains("region3_drive")) {
+      if (!st["region3_drive"].is_boolean()) throw std::invalid_argument("'region3_drive' must be true or false");
+      s.region3_drive = st["region3_drive"].get<bool>();
     }
     if (st.contains("contact_samples_s")) {
       s.contact_samples_s = st["contact_samples_s"].get<std::vector<double>>();

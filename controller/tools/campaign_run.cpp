@@ -87,6 +87,11 @@ int main(int argc, char** argv) {
   app.add_option("--ofg-margin", ofg_margin, "torque phase: the off-going clutch's capacity over the torque it must still carry")
       ->check(CLI::Range(0.5, 3.0))
       ->capture_default_str();
+  double region3_drive_pa = controller::ClosedLoopParams{}.region3_drive_pa;
+  app.add_option("--region3-drive", region3_drive_pa,
+                 "the Region-3 drive's margin over the pressure at the plates, Pa (0: off; closed_loop.hpp)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_flag("--noise-robust", robust, "adapter settings for noisy detected times (adapter.hpp noise_robust)");
   app.add_flag("--hold-f0", hold_f0, "adapt K1 and K2 only (F0 stays at its initial value)");
   app.add_option("--gain-decay", adapter.gain_decay, "k-th step scaled by N/(N+k); 0: full steps")
@@ -121,6 +126,7 @@ int main(int argc, char** argv) {
   if (app.count("--torque-phase")) cfg.controller.loops.torque_phase_s = torque_phase;
   if (app.count("--torque-law-min")) cfg.controller.loops.torque_law_min_s = torque_law_min;
   if (app.count("--ofg-margin")) cfg.controller.loops.ofg_margin = ofg_margin;
+  if (app.count("--region3-drive")) cfg.controller.loops.region3_drive_pa = region3_drive_pa;
   cfg.seed = seed;
   auto& model = cfg.controller.model;
   // The prior's reference is the calibration, not the initial condition the run starts from.
@@ -161,6 +167,7 @@ int main(int argc, char** argv) {
                        {"torque_phase_s", loops.torque_phase_s},
                        {"torque_law_min_s", loops.torque_law_min_s},
                        {"ofg_margin", loops.ofg_margin},
+                       {"region3_drive_pa", loops.region3_drive_pa},
                        {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},
                        {"t23_lag_s", cfg.controller.detector.t23_lag_s},
                        {"adapter_window_shifts", adapter.window_shifts},

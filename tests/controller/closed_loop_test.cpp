@@ -375,6 +375,59 @@ TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord
   EXPECT_LT(short_ramp.t23_abs_err_s, long_ramp.t23_abs_err_s + 0.002);
 }
 
+// The Region-3 drive (closed_loop.hpp, region3_drive_pa): once the model's t34 has held, the
+// piston is driven through Region 3 to the plates by the model, which shortens the crawl the
+// shaft's minimum grows with (the plant's truth) without a harder peak or more flare, and
+// leaves the adapter's t34 evidence within the convergence rule.
+TEST(ClosedLoop, TheRegion3DriveCutsTheDipAndKeepsTheModelsT34) {
+  struct Figures {
+    double dip_nm = 0, peak_nm = 0, flare_radps = 0, abs_e34_s = 0;
+    int driven = 0, n = 0;
+  };
+  auto run = [](double drive_pa) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.repetitions = 14;
+    cfg.controller.loops.region3_drive_pa = drive_pa;
+    controller::AdapterParams ap;
+    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
+    auto learn = harness::learning_hook(ap);
+    Figures f;
+    bool drive_next = false;
+    cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
+      const auto& m = r.summary;
+      if (m.index >= 4 && !m.aborted) {
+        f.dip_nm += r.truth_quality.torque_dip_nm;
+        f.peak_nm += r.truth_quality.torque_peak_nm;
+        f.flare_radps += m.turbine_flare_radps;
+        f.abs_e34_s += std::abs(m.t34_hat_s - m.t34_s);
+        f.driven += drive_next;
+        ++f.n;
+      }
+      learn(r, cs, cp);
+      drive_next = cs.theta1.region3_drive && cp.loops.region3_drive_pa > 0;
+    };
+    const auto r = harness::run_closed_loop(cfg);
+    for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+    EXPECT_GE(f.n, 9);
+    f.dip_nm /= f.n;
+    f.peak_nm /= f.n;
+    f.flare_radps /= f.n;
+    f.abs_e34_s /= f.n;
+    std::printf("Region-3 drive %2.0f kPa: dip %.1f N m, peak %.1f N m, flare %.2f rad/s, |model - detected t34| %.1f ms, "
+                "driven %d of %d shifts\n",
+                drive_pa / 1e3, f.dip_nm, f.peak_nm, f.flare_radps, 1e3 * f.abs_e34_s, f.driven, f.n);
+    return f;
+  };
+  const Figures off = run(0), on = run(controller::ClosedLoopParams{}.region3_drive_pa);
+  EXPECT_EQ(off.driven, 0);
+  EXPECT_GE(on.driven, on.n / 2);  // the model's t34 holds on most shifts
+  // 45.1 -> 44.3 N m here (the campaign: -1.3 N m on this plant, -0.6 to -1.9 on the others)
+  EXPECT_LT(on.dip_nm, off.dip_nm - 0.5);
+  EXPECT_LT(on.peak_nm, off.peak_nm);
+  EXPECT_LT(on.flare_radps, off.flare_radps + 0.5);
+  EXPECT_LT(on.abs_e34_s, 0.005);
+}
+
 // The learned boost cap (shaper.hpp, learn_boost_cap) against a slow initial model on
 // x_max -10 %: without it the model ends the boost well after the contact for shift after
 // shift (the adapter moves K1/K2 along their weak direction while the event times agree)

@@ -3,6 +3,10 @@
 #include "clutch_hil/controller/store.hpp"
 
 #include <gtest/gtest.h>
+#include <zlib.h>
+
+#include <cstdio>
+#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <functional>
@@ -24,6 +28,7 @@ LearnedState sample() {
   s.p_s_samples_pa = {1.21e5, 1.24e5, 1.235e5};
   s.boost_cap_s = 0.1234;
   s.contact_samples_s = {0.121, 0.1274, 0.125};
+  s.region3_drive = true;
   s.jacobian << -1e9, -2e6, 3e-4, -4e9, -5e6, 6e-4;
   s.covariance[0] = Eigen::Matrix3d::Identity() * 0.5;
   s.covariance[1](0, 1) = s.covariance[1](1, 0) = 0.1;
@@ -187,6 +192,38 @@ TEST_F(StoreTest, OutOfRangeValuesWithAValidChecksumAreInvalid) {
   s.contact_samples_s[1] = -0.1;
   write(serialize_learned_state(s));
   EXPECT_NE(load_learned_state(path_).message.find("'contact_samples_s' must hold times within (0, 10] s"), std::string::npos);
+}
+
+// A store document checksummed as the store does it (CRC-32 of the state's canonical
+// dump): a writer that put something else there, faithfully.
+std::string checksummed(nlohmann::json doc) {
+  const std::string st = doc["state"].dump();
+  const uLong c = crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(st.data()), static_cast<uInt>(st.size()));
+  char hex[9];
+  std::snprintf(hex, sizeof hex, "%08lx", static_cast<unsigned long>(c));
+  doc["crc32"] = hex;
+  return doc.dump(2) + "\n";
+}
+
+TEST_F(StoreTest, TheRegion3DriveFlagIsKeptAndAFileWithoutItReadsAsOff) {
+  const LearnedState s = sample();
+  save_learned_state(path_, s);
+  ASSERT_TRUE(load_learned_state(path_).state->region3_drive);
+  nlohmann::json doc = nlohmann::json::parse(serialize_learned_state(s));
+  write(checksummed(doc));  // the forging itself is sound
+  ASSERT_EQ(load_learned_state(path_).status, LoadStatus::kOk) << load_learned_state(path_).message;
+  // Files written before the flag (within version 2) lack the key: no drive.
+  doc["state"].erase("region3_drive");
+  write(checksummed(doc));
+  const LoadResult old = load_learned_state(path_);
+  ASSERT_EQ(old.status, LoadStatus::kOk) << old.message;
+  EXPECT_FALSE(old.state->region3_drive);
+  // Not a boolean: refused, naming the key.
+  doc["state"]["region3_drive"] = "yes";
+  write(checksummed(doc));
+  const LoadResult bad = load_learned_state(path_);
+  EXPECT_EQ(bad.status, LoadStatus::kInvalid);
+  EXPECT_NE(bad.message.find("'region3_drive' must be true or false"), std::string::npos) << bad.message;
 }
 
 TEST_F(StoreTest, RefusedFileIsPreservedAsideBeforeAFreshSave) {

@@ -64,6 +64,26 @@ struct ClosedLoopParams {
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;
   double ofg_margin = 1.15;        // OFG capacity over the torque it must still carry
   double ofg_floor_nm = 5;
+  // Region-3 drive (adaptive strategy, beyond the thesis): from the declared contact until
+  // the model's t34 (or the detected one), the on-coming command is at least the Region-4
+  // pressure of Region 3's ceiling torque (the chamber's pressure with the piston at the
+  // plates, ~190 kPa here) plus this margin, on shifts after one whose modelled t34 was
+  // within region3_drive_trust_s of the detected one (Theta1::region3_drive), and not after
+  // an over-boost (the boost still on region3_drive_trust_s x 2 past the declared contact:
+  // the piston is at the plates already). Why: the shaft's minimum comes at t34, with the
+  // on-coming clutch at Region 3's ceiling (~40 N m) and the locked off-going clutch
+  // carrying the rest, and it is deeper the longer the crawl from t23 to t34 lets the
+  // converter's turbine torque relax; the torque law's PI, winding up against a torque
+  // Region 3 cannot give, drove the crawl until now. The model's end keeps the push off a
+  // piston already at the plates (a floor held to a late-detected t34 drove the on-coming
+  // clutch to 94 N m against the off-going one: first shifts dipped 95-113 N m), and the
+  // trust keeps it off models that do not know where the plates are. The margin is a
+  // trade against the t34 evidence (controller/README.md, session 9): 100-120 kPa cut the
+  // learned dip by 4-8 N m but on x_free -10 % (whose Region-3 length the model does not
+  // adapt) the model puts a hard-driven crawl's t34 ~10 ms late, and the campaign's
+  // convergence there fell to 20/25; 70 kPa keeps it. 0: off.
+  double region3_drive_pa = 70e3;
+  double region3_drive_trust_s = 0.005;
   double lock_slip_radps = 2.0;
   double lock_pa = 1.2e6;
   double lock_ramp_paps = 6e6;

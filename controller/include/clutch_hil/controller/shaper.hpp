@@ -23,6 +23,10 @@ struct Theta1 {
   // Beyond the thesis: an upper limit on the boost learned from where the contact was
   // detected (learn_boost_cap); s from the fill's start, < 0: none yet.
   double boost_cap_s = -1;
+  // Beyond the thesis: the model's t34 held on the last shift (within
+  // ClosedLoopParams::region3_drive_trust_s of the detected one), so this shift may drive
+  // the piston through Region 3 until the model says it is at the plates (closed_loop.hpp).
+  bool region3_drive = false;
 };
 
 struct ShaperParams {

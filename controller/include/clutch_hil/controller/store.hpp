@@ -61,6 +61,7 @@ struct LearnedState {
   std::vector<double> p_s_samples_pa;  // stroke pressures learned in recent shifts (averaged)
   double boost_cap_s = -1;             // the boost's learned upper limit (-1: none)
   std::vector<double> contact_samples_s;  // the detected contacts it comes from
+  bool region3_drive = false;          // the model's t34 held on the last shift (Theta1)
   // Jacobian estimate (3.18-3.19)
   Eigen::Matrix<double, 2, 3> jacobian = Eigen::Matrix<double, 2, 3>::Zero();
   Eigen::Matrix3d covariance[2] = {Eigen::Matrix3d::Identity(), Eigen::Matrix3d::Identity()};
