@@ -94,15 +94,15 @@ def run_one(*args):
 
 def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tmp_path):
     cfg = tmp_path / "c.toml"
-    cfg.write_text('[loops]\ntorque_phase = "30 ms"\nofg_margin = 1.05\n[adapter]\nwindow_shifts = 4\njacobian = "rls"\n'
-                   '[shaper]\nbaseline_fill = "170 ms"\n')
+    cfg.write_text('[loops]\ntorque_phase = "30 ms"\nofg_margin = 1.05\nregion3_drive = "50 kPa"\n'
+                   '[adapter]\nwindow_shifts = 4\njacobian = "rls"\n[shaper]\nbaseline_fill = "170 ms"\n')
     r = run_one("--config", str(cfg), "--torque-phase", "0.045")
     assert r.returncode == 0, r.stderr
     c = json.loads(r.stdout)["controller"]
     assert c["config"] == str(cfg)
     assert c["torque_phase_s"] == 0.045  # the command line's
     assert c["ofg_margin"] == 1.05 and c["adapter_window_shifts"] == 4 and c["adapter_jacobian"] == "rls"  # the file's
-    assert c["baseline_fill_s"] == 0.17
+    assert c["baseline_fill_s"] == 0.17 and c["region3_drive_pa"] == 50e3
     # Without a config, the controller's defaults.
     d = json.loads(run_one().stdout)["controller"]
     assert d["config"] is None and d["adapter_window_shifts"] == 8 and d["adapter_jacobian"] == "kalman"

@@ -129,6 +129,7 @@ def test_controller_config_takes_units(tmp_path):
     ("[shaper]\nboost_end_x_fraction = \"5 ms\"\n", "'ms' is a time (s), but shaper.boost_end_x_fraction is a fraction"),
     ("[detector]\n\ndriveline_observer = 1\n", "c.toml:3: detector.driveline_observer must be true or false"),
     ("[loops]\nofg_margin = 0.95\n", "loops.ofg_margin must be at least 1"),
+    ("[loops]\nregion3_drive = \"5 ms\"\n", "'ms' is a time (s), but loops.region3_drive is a pressure (Pa)"),
     ("[shaper]\nboost_max = \"20 psi\"\n", "'psi' is a pressure (Pa), but shaper.boost_max is a time (s)"),
     ("[loops]\nofg_floor = \"5 psi\"\n", "'psi' is a pressure (Pa), but loops.ofg_floor is a torque"),
     ("[detector]\nonset_shape_ramp = \"0 ms\"\n", "detector.onset_shape_ramp must be positive while detector.onset_shape_tc is"),
