@@ -118,6 +118,9 @@ def test_campaign_run_refuses_a_bad_controller_config_naming_the_line(tmp_path):
     cfg.write_text('[loops]\nofg_margin = 0.9\n')
     r = run_one("--config", str(cfg))
     assert r.returncode == 2 and "loops.ofg_margin must be at least 1" in r.stderr, r.stderr
+    # The command line holds the same rule.
+    r = run_one("--ofg-margin", "0.9")
+    assert r.returncode != 0 and "--ofg-margin" in r.stderr and "not in range" in r.stderr, r.stderr
 
 
 def synthetic_run(strategy, dips, over_boost_s=None):

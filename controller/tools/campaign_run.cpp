@@ -85,7 +85,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   double ofg_margin = controller::ClosedLoopParams{}.ofg_margin;
   app.add_option("--ofg-margin", ofg_margin, "torque phase: the off-going clutch's capacity over the torque it must still carry")
-      ->check(CLI::Range(0.5, 3.0))
+      ->check(CLI::Range(1.0, 3.0))  // as the config: below 1 the off-going clutch slips while it must hold
       ->capture_default_str();
   double region3_drive_pa = controller::ClosedLoopParams{}.region3_drive_pa;
   app.add_option("--region3-drive", region3_drive_pa,
