@@ -40,7 +40,7 @@ bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
 // The Region-3 drive's floor under the on-coming command (closed_loop.hpp,
 // region3_drive_pa); 0 where it does not apply.
 double region3_drive_floor_pa(const ControllerState& s, const ControllerParams& p, double slip_radps) {
-  const bool over_boosted = s.shaper.boost_end_s > s.detector.t23_s + 2 * p.loops.region3_drive_trust_s;
+  const bool over_boosted = s.shaper.boost_end_s > s.detector.t23_s + p.loops.region3_drive_over_boost_s;
   const bool on = p.loops.region3_drive_pa > 0 && p.shaper.adaptive && s.theta1.region3_drive && s.detector.t23_s >= 0 &&
                   s.detector.t34_s < 0 && s.est.t34_s < 0 && !over_boosted;
   return on ? p.onc_map.pressure_for(region3_ceiling_nm(p, slip_radps), slip_radps) + p.loops.region3_drive_pa : 0.0;

@@ -421,7 +421,8 @@ TEST(ClosedLoop, TheRegion3DriveCutsTheDipAndKeepsTheModelsT34) {
   const Figures off = run(0), on = run(controller::ClosedLoopParams{}.region3_drive_pa);
   EXPECT_EQ(off.driven, 0);
   EXPECT_GE(on.driven, on.n / 2);  // the model's t34 holds on most shifts
-  // 45.1 -> 44.3 N m here (the campaign: -1.3 N m on this plant, -0.6 to -1.9 on the others)
+  // 45.1 -> 44.3 N m here (full campaign, last 10 shifts: -1.2 N m on this plant, -0.8 to
+  // -1.4 on seven others, +1.5 on x_free -10 %)
   EXPECT_LT(on.dip_nm, off.dip_nm - 0.5);
   EXPECT_LT(on.peak_nm, off.peak_nm);
   EXPECT_LT(on.flare_radps, off.flare_radps + 0.5);

@@ -69,7 +69,7 @@ struct ClosedLoopParams {
   // pressure of Region 3's ceiling torque (the chamber's pressure with the piston at the
   // plates, ~190 kPa here) plus this margin, on shifts after one whose modelled t34 was
   // within region3_drive_trust_s of the detected one (Theta1::region3_drive), and not after
-  // an over-boost (the boost still on region3_drive_trust_s x 2 past the declared contact:
+  // an over-boost (the boost still on region3_drive_over_boost_s past the declared contact:
   // the piston is at the plates already). Why: the shaft's minimum comes at t34, with the
   // on-coming clutch at Region 3's ceiling (~40 N m) and the locked off-going clutch
   // carrying the rest, and it is deeper the longer the crawl from t23 to t34 lets the
@@ -84,6 +84,7 @@ struct ClosedLoopParams {
   // convergence there fell to 20/25; 70 kPa keeps it. 0: off.
   double region3_drive_pa = 70e3;
   double region3_drive_trust_s = 0.005;
+  double region3_drive_over_boost_s = 0.010;
   double lock_slip_radps = 2.0;
   double lock_pa = 1.2e6;
   double lock_ramp_paps = 6e6;

@@ -9,10 +9,10 @@
 // function, so what a campaign measures is what the binary does.
 //
 // Persistence (store.hpp): learned_state_of() takes everything the next shift's learning
-// depends on (theta0, theta1 with the boost cap's samples and the drive's flag, the Jacobian and the adapter's
-// memory: its window of recent shifts, gain schedule, stall bookkeeping), and apply_learned_state() puts it back, so a
-// controller restarted between two shifts learns exactly as one that was not (LearningTest,
-// bit for bit).
+// depends on (theta0; theta1 with the boost cap's samples and the drive's flag; the
+// Jacobian; the adapter's memory: its window of recent shifts, gain schedule, stall
+// bookkeeping), and apply_learned_state() puts it back, so a controller restarted between
+// two shifts learns exactly as one that was not (LearningTest, bit for bit).
 #pragma once
 #include <cstdint>
 #include <optional>
