@@ -58,7 +58,8 @@ gtest_discover_tests(units_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
 
 add_executable(controller_unit_tests controller/bvls_test.cpp controller/jacobian_test.cpp controller/store_test.cpp
   controller/estimator_test.cpp controller/sequencer_test.cpp controller/adapter_test.cpp controller/feedback_test.cpp
-  controller/driveline_observer_test.cpp controller/f0_identification_test.cpp controller/shaper_test.cpp)
+  controller/driveline_observer_test.cpp controller/f0_identification_test.cpp controller/shaper_test.cpp
+  controller/region3_drive_test.cpp)
 # zlib and JSON: the store tests forge files with a valid checksum around a bad value.
 find_package(ZLIB REQUIRED)
 target_link_libraries(controller_unit_tests PRIVATE clutch_controller GTest::gtest_main ZLIB::ZLIB nlohmann_json::nlohmann_json)

@@ -14,8 +14,7 @@ std::optional<ShiftEvidence> learn_from_shift(ControllerState& s, ControllerPara
   // window runs on into the hard rise of an over-boosted contact and reads it ~10 ms late.
   if (!m.aborted) s.theta1 = learn_boost_cap(s.theta1, s.contact_samples_s, m.t23_declared_s, p.shaper);
   // Whether the next shift may drive Region 3 by the model (closed_loop.hpp): its t34 held.
-  s.theta1.region3_drive = !m.aborted && m.t34_s >= 0 && m.t34_hat_s >= 0 &&
-                           std::abs(m.t34_hat_s - m.t34_s) <= p.loops.region3_drive_trust_s;
+  s.theta1 = learn_region3_drive(s.theta1, m, p.loops);
   if (!adapt_theta0 || !p.shaper.adaptive || m.aborted || m.t23_s < 0 || m.t34_s < 0 || m.t23_hat_s < 0 || m.t34_hat_s < 0)
     return std::nullopt;
   const ShiftEvidence ev = shift_evidence(m, p.dt_s);
@@ -37,6 +36,7 @@ LearnedState learned_state_of(const ControllerParams& p, const ControllerState& 
   l.p_s_samples_pa = s.p_s_samples;
   l.boost_cap_s = s.theta1.boost_cap_s;
   l.region3_drive = s.theta1.region3_drive;
+  l.region3_drive_margin_pa = s.theta1.region3_drive_margin_pa;
   l.contact_samples_s = s.contact_samples_s;
   l.jacobian = a.jac.j;
   l.covariance[0] = a.jac.p[0];
@@ -71,6 +71,7 @@ std::string apply_learned_state(const LearnedState& l, ControllerParams& p, Cont
   s.p_s_samples = l.p_s_samples_pa;
   s.theta1.boost_cap_s = l.boost_cap_s;
   s.theta1.region3_drive = l.region3_drive;
+  s.theta1.region3_drive_margin_pa = l.region3_drive_margin_pa;
   s.contact_samples_s = l.contact_samples_s;
   const bool same_calibration = l.adapter && l.adapter->calibration == a.calibration;
   std::string note;

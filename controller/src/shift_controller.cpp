@@ -38,13 +38,39 @@ double region3_ceiling_nm(const ControllerParams& p, double slip_radps) {
 bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
 
 // The Region-3 drive's floor under the on-coming command (closed_loop.hpp,
-// region3_drive_pa); 0 where it does not apply.
-double region3_drive_floor_pa(const ControllerState& s, const ControllerParams& p, double slip_radps) {
+// region3_drive_pa); 0 where it does not apply. Marks the shift as driven where it does.
+double region3_drive_floor_pa(ControllerState& s, const ControllerParams& p, double slip_radps) {
+  const double margin_pa = region3_drive_margin_pa(s.theta1, p.loops);
   const bool over_boosted = s.shaper.boost_end_s > s.detector.t23_s + p.loops.region3_drive_over_boost_s;
-  const bool on = p.loops.region3_drive_pa > 0 && p.shaper.adaptive && s.theta1.region3_drive && s.detector.t23_s >= 0 &&
+  const bool on = margin_pa > 0 && p.shaper.adaptive && s.theta1.region3_drive && s.detector.t23_s >= 0 &&
                   s.detector.t34_s < 0 && s.est.t34_s < 0 && !over_boosted;
-  return on ? p.onc_map.pressure_for(region3_ceiling_nm(p, slip_radps), slip_radps) + p.loops.region3_drive_pa : 0.0;
+  if (!on) return 0.0;
+  s.current.region3_driven = true;
+  s.current.region3_drive_margin_pa = margin_pa;
+  return p.onc_map.pressure_for(region3_ceiling_nm(p, slip_radps), slip_radps) + margin_pa;
 }
+
+}  // namespace
+
+double region3_drive_margin_pa(const Theta1& th, const ClosedLoopParams& p) {
+  const double bound = std::max(0.0, p.region3_drive_pa);
+  return th.region3_drive_margin_pa < 0 ? bound : std::min(th.region3_drive_margin_pa, bound);
+}
+
+Theta1 learn_region3_drive(const Theta1& th, const ShiftSummary& m, const ClosedLoopParams& p) {
+  Theta1 n = th;
+  const bool held = !m.aborted && m.t34_s >= 0 && m.t34_hat_s >= 0 && std::abs(m.t34_hat_s - m.t34_s) <= p.region3_drive_trust_s;
+  n.region3_drive = held;
+  if (m.region3_driven && !m.aborted && m.t34_s >= 0) {
+    const double margin = region3_drive_margin_pa(th, p);
+    n.region3_drive_margin_pa =
+        held ? std::min(margin + p.region3_drive_step_up_pa, std::max(0.0, p.region3_drive_pa))
+             : std::max(0.0, margin - p.region3_drive_step_down_pa);
+  }
+  return n;
+}
+
+namespace {
 
 // The torque phase's on-coming command: the Region-4 feed-forward of the torque ramp plus
 // the PI on its error, never below the last stroke command (the piston must keep stroking

@@ -421,12 +421,67 @@ TEST(ClosedLoop, TheRegion3DriveCutsTheDipAndKeepsTheModelsT34) {
   const Figures off = run(0), on = run(controller::ClosedLoopParams{}.region3_drive_pa);
   EXPECT_EQ(off.driven, 0);
   EXPECT_GE(on.driven, on.n / 2);  // the model's t34 holds on most shifts
-  // 45.1 -> 44.3 N m here (full campaign, last 10 shifts: -1.2 N m on this plant, -0.8 to
-  // -1.4 on seven others, +1.5 on x_free -10 %)
-  EXPECT_LT(on.dip_nm, off.dip_nm - 0.5);
+  // 45.1 -> 40.0 N m here at 100 kPa (full campaign, last 10 shifts, against the baseline:
+  // -0.7 to -3.4 N m on all nine plants, where without the drive four were worse)
+  EXPECT_LT(on.dip_nm, off.dip_nm - 2.0);
   EXPECT_LT(on.peak_nm, off.peak_nm);
   EXPECT_LT(on.flare_radps, off.flare_radps + 0.5);
   EXPECT_LT(on.abs_e34_s, 0.005);
+}
+
+// The Region-3 drive's learned margin (closed_loop.hpp, learn_region3_drive) on x_free
+// -10 %, whose Region-3 length the model does not adapt: there a hard-driven crawl reaches
+// the plates before the model says, so at a fixed 100 kPa margin the model's t34 keeps
+// missing the detected one on driven shifts (and the drive switches off and on); the
+// learned margin comes down to where the model's t34 holds under it. Four initial models
+// from the campaign's grid whose runs converged there at 100 kPa only with the margin learned.
+TEST(ClosedLoop, TheRegion3DrivesMarginComesDownWhereTheModelMissesTheDrivenT34) {
+  struct Figures {
+    int misses = 0, n = 0;
+    double margin_pa = 0;
+  };
+  auto run = [](double step_down_pa, double k1_scale, double k2_scale, int seed) {
+    harness::ClosedLoopConfig cfg;
+    cfg.seed = seed;
+    cfg.plant.sequence.repetitions = 20;
+    cfg.plant.onc.x_free_m *= 0.9;
+    cfg.controller.loops.region3_drive_step_down_pa = step_down_pa;
+    controller::AdapterParams ap;
+    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
+    cfg.controller.model.k1_fill *= k1_scale;
+    cfg.controller.model.k2_fill *= k2_scale;
+    auto learn = harness::learning_hook(ap);
+    Figures f;
+    cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
+      const auto& m = r.summary;
+      if (m.index >= 4 && !m.aborted) {
+        f.misses += std::abs(m.t34_hat_s - m.t34_s) > cp.loops.region3_drive_trust_s;
+        ++f.n;
+      }
+      learn(r, cs, cp);
+      f.margin_pa = controller::region3_drive_margin_pa(cs.theta1, cp.loops);
+    };
+    const auto r = harness::run_closed_loop(cfg);
+    for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+    return f;
+  };
+  const double step_down_pa = controller::ClosedLoopParams{}.region3_drive_step_down_pa;
+  const double ics[][2] = {{0.5, 1.0}, {0.7071, 2.0}, {2.0, 0.7071}, {2.0, 2.0}};
+  int fixed_misses = 0, learned_misses = 0, n = 0;
+  double lowest_pa = 1e9;
+  for (int i = 0; i < 4; ++i) {
+    const Figures fixed = run(0, ics[i][0], ics[i][1], i + 1), learned = run(step_down_pa, ics[i][0], ics[i][1], i + 1);
+    EXPECT_EQ(fixed.margin_pa, controller::ClosedLoopParams{}.region3_drive_pa);
+    fixed_misses += fixed.misses;
+    learned_misses += learned.misses;
+    n += learned.n;
+    lowest_pa = std::min(lowest_pa, learned.margin_pa);
+    std::printf("K1 x %.2f, K2 x %.2f: model t34 missed on %d (fixed 100 kPa) / %d (learned, ending at %.0f kPa) of %d "
+                "shifts\n",
+                ics[i][0], ics[i][1], fixed.misses, learned.misses, learned.margin_pa / 1e3, learned.n);
+  }
+  EXPECT_LT(lowest_pa, controller::ClosedLoopParams{}.region3_drive_pa - step_down_pa);
+  EXPECT_LT(learned_misses, fixed_misses);
 }
 
 // The learned boost cap (shaper.hpp, learn_boost_cap) against a slow initial model on

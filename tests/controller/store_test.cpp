@@ -29,6 +29,7 @@ LearnedState sample() {
   s.boost_cap_s = 0.1234;
   s.contact_samples_s = {0.121, 0.1274, 0.125};
   s.region3_drive = true;
+  s.region3_drive_margin_pa = 85e3;
   s.jacobian << -1e9, -2e6, 3e-4, -4e9, -5e6, 6e-4;
   s.covariance[0] = Eigen::Matrix3d::Identity() * 0.5;
   s.covariance[1](0, 1) = s.covariance[1](1, 0) = 0.1;
@@ -224,6 +225,27 @@ TEST_F(StoreTest, TheRegion3DriveFlagIsKeptAndAFileWithoutItReadsAsOff) {
   const LoadResult bad = load_learned_state(path_);
   EXPECT_EQ(bad.status, LoadStatus::kInvalid);
   EXPECT_NE(bad.message.find("'region3_drive' must be true or false"), std::string::npos) << bad.message;
+}
+
+TEST_F(StoreTest, TheRegion3DriveMarginIsKeptAndAFileWithoutItStartsFromTheConfiguredOne) {
+  const LearnedState s = sample();
+  save_learned_state(path_, s);
+  ASSERT_EQ(load_learned_state(path_).state->region3_drive_margin_pa, 85e3);
+  nlohmann::json doc = nlohmann::json::parse(serialize_learned_state(s));
+  // Files written before the margin was learned lack the key: none learned (-1).
+  doc["state"].erase("region3_drive_margin_pa");
+  write(checksummed(doc));
+  const LoadResult old = load_learned_state(path_);
+  ASSERT_EQ(old.status, LoadStatus::kOk) << old.message;
+  EXPECT_EQ(old.state->region3_drive_margin_pa, -1);
+  // Negative (other than -1), absurd or not a number: refused, naming the key.
+  for (const nlohmann::json& v : {nlohmann::json(-5e3), nlohmann::json(1e9), nlohmann::json("85 kPa")}) {
+    doc["state"]["region3_drive_margin_pa"] = v;
+    write(checksummed(doc));
+    const LoadResult bad = load_learned_state(path_);
+    EXPECT_EQ(bad.status, LoadStatus::kInvalid) << v;
+    EXPECT_NE(bad.message.find("'region3_drive_margin_pa' must be a pressure"), std::string::npos) << bad.message;
+  }
 }
 
 TEST_F(StoreTest, RefusedFileIsPreservedAsideBeforeAFreshSave) {

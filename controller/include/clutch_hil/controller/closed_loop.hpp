@@ -67,7 +67,7 @@ struct ClosedLoopParams {
   // Region-3 drive (adaptive strategy, beyond the thesis): from the declared contact until
   // the model's t34 (or the detected one), the on-coming command is at least the Region-4
   // pressure of Region 3's ceiling torque (the chamber's pressure with the piston at the
-  // plates, ~190 kPa here) plus this margin, on shifts after one whose modelled t34 was
+  // plates, ~190 kPa here) plus a margin, on shifts after one whose modelled t34 was
   // within region3_drive_trust_s of the detected one (Theta1::region3_drive), and not after
   // an over-boost (the boost still on region3_drive_over_boost_s past the declared contact:
   // the piston is at the plates already). Why: the shaft's minimum comes at t34, with the
@@ -77,12 +77,20 @@ struct ClosedLoopParams {
   // Region 3 cannot give, drove the crawl until now. The model's end keeps the push off a
   // piston already at the plates (a floor held to a late-detected t34 drove the on-coming
   // clutch to 94 N m against the off-going one: first shifts dipped 95-113 N m), and the
-  // trust keeps it off models that do not know where the plates are. The margin is a
-  // trade against the t34 evidence (controller/README.md, session 9): 100-120 kPa cut the
-  // learned dip by 4-8 N m but on x_free -10 % (whose Region-3 length the model does not
-  // adapt) the model puts a hard-driven crawl's t34 ~10 ms late, and the campaign's
-  // convergence there fell to 20/25; 70 kPa keeps it. 0: off.
-  double region3_drive_pa = 70e3;
+  // trust keeps it off models that do not know where the plates are.
+  // The margin is learned per plant (Theta1::region3_drive_margin_pa, learn_region3_drive):
+  // it starts at region3_drive_pa and is also bounded by it; a driven shift whose model t34
+  // missed the detected one by more than the trust lowers it by region3_drive_step_down_pa,
+  // one that held raises it by region3_drive_step_up_pa. Why learned: 100 kPa cut the
+  // learned dip by 3-7 N m on every plant, but on x_free -10 % (whose Region-3 length the
+  // model does not adapt: it fits the undriven crawl through K1, K2) the model puts a
+  // hard-driven crawl's t34 ~10 ms late, and driven and undriven shifts then disagree
+  // (campaign convergence there 20/25); 70 kPa keeps it (controller/README.md). The model's
+  // own miss is the evidence of how hard this plant's piston may be driven by it; the slow
+  // rise against the fast fall keeps misses rare once it has settled. 0: off.
+  double region3_drive_pa = 100e3;
+  double region3_drive_step_down_pa = 15e3;
+  double region3_drive_step_up_pa = 1e3;
   double region3_drive_trust_s = 0.005;
   double region3_drive_over_boost_s = 0.010;
   double lock_slip_radps = 2.0;

@@ -27,6 +27,9 @@ struct Theta1 {
   // ClosedLoopParams::region3_drive_trust_s of the detected one), so this shift may drive
   // the piston through Region 3 until the model says it is at the plates (closed_loop.hpp).
   bool region3_drive = false;
+  // Beyond the thesis: the Region-3 drive's margin learned on this plant (Pa; < 0: none
+  // yet, the configured ClosedLoopParams::region3_drive_pa, which also bounds it).
+  double region3_drive_margin_pa = -1;
 };
 
 struct ShaperParams {

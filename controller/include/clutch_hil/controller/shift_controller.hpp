@@ -90,6 +90,9 @@ struct ShiftSummary {
   double boost_time_s = 0, stroke_pressure_pa = 0, converged_p_s_pa = -1;
   double shift_time_s = -1, fill_delay_s = -1;
   double torque_dip_nm = 0, torque_peak_nm = 0, turbine_flare_radps = 0, clutch_energy_j = 0;
+  // The Region-3 drive's floor was on in this shift (closed_loop.hpp), at this margin.
+  bool region3_driven = false;
+  double region3_drive_margin_pa = 0;
   // F0 from this shift's inertia phase (f0_identification.hpp); not ok when it could not be
   // had (aborted, no t34 detected, too short a window).
   F0Fit f0_fit;
@@ -152,6 +155,13 @@ struct ControllerOutputs {
 
 ControllerState initial_controller_state(const ControllerParams& p, double t_s);
 ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in, const ControllerParams& p);
+
+// The Region-3 drive's margin for the next shift (Pa): the learned one within the
+// configured bound (closed_loop.hpp, region3_drive_pa).
+double region3_drive_margin_pa(const Theta1& th, const ClosedLoopParams& p);
+// After a shift: whether the next may drive Region 3 (the model's t34 held) and, if this
+// one was driven, its margin stepped down on a miss or up on a hold (closed_loop.hpp).
+Theta1 learn_region3_drive(const Theta1& th, const ShiftSummary& m, const ClosedLoopParams& p);
 
 // What the adapter learns from one completed shift: e = model minus detected times (3.7)-(3.8),
 // the command history, and F0 from the inertia phase.

@@ -62,6 +62,7 @@ struct LearnedState {
   double boost_cap_s = -1;             // the boost's learned upper limit (-1: none)
   std::vector<double> contact_samples_s;  // the detected contacts it comes from
   bool region3_drive = false;          // the model's t34 held on the last shift (Theta1)
+  double region3_drive_margin_pa = -1; // the drive's learned margin (-1: none yet)
   // Jacobian estimate (3.18-3.19)
   Eigen::Matrix<double, 2, 3> jacobian = Eigen::Matrix<double, 2, 3>::Zero();
   Eigen::Matrix3d covariance[2] = {Eigen::Matrix3d::Identity(), Eigen::Matrix3d::Identity()};
