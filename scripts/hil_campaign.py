@@ -172,23 +172,25 @@ def summarise(results: list[dict]) -> dict:
         det23 = [abs(s["det_err_t23_s"]) for r in ad for s in r["shifts"] if s["det_err_t23_s"] is not None]
         det34 = [abs(s["det_err_t34_s"]) for r in ad for s in r["shifts"] if s["det_err_t34_s"] is not None]
 
+        def chosen(r, which, q):
+            shifts = [s for s in r["shifts"] if not s["aborted"] and s.get(q) is not None]
+            if not shifts or which == "all":
+                return shifts
+            return shifts[-LEARNED_SHIFTS:] if which == "learned" else [shifts[0] if which == "first" else shifts[-1]]
+
         def samples(runs, which):
-            vals = {}
-            for q in QUALITY:
-                v = []
-                for r in runs:
-                    shifts = [s for s in r["shifts"] if not s["aborted"] and s.get(q) is not None]
-                    if shifts and which == "all":
-                        v.extend(s[q] for s in shifts)
-                    elif shifts and which == "learned":
-                        v.extend(s[q] for s in shifts[-LEARNED_SHIFTS:])
-                    elif shifts:
-                        v.append((shifts[0] if which == "first" else shifts[-1])[q])
-                vals[q] = v
-            return vals
+            return {q: [s[q] for r in runs for s in chosen(r, which, q)] for q in QUALITY}
 
         def quality(runs, which):
-            return {q: median(v) for q, v in samples(runs, which).items()}
+            out = {q: median(v) for q, v in samples(runs, which).items()}
+            # The Region-3 drive: the share of the same shifts it was on in, and its margin's
+            # median over those (null on the others; older runs do not record it at all).
+            picked = [s for r in runs for s in chosen(r, which, "shift_time_s")]
+            driven = [s["region3_drive_pa"] for s in picked if s.get("region3_drive_pa") is not None]
+            recorded = any("region3_drive_pa" in s for s in picked)
+            out["region3_driven_share"] = len(driven) / len(picked) if picked and recorded else None
+            out["region3_drive_pa"] = median(driven)
+            return out
 
         learned, baseline = samples(ad, "learned"), samples(p["baseline"], "all")
         first = samples(ad, "first")
@@ -267,6 +269,13 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
             + (f"; campaign_run arguments: `{' '.join(tool_args)}`." if tool_args else "."))
 
 
+def drive(q: dict) -> str:
+    share = q.get("region3_driven_share")
+    if not share:
+        return "-" if share is None else "off"
+    return f"{fmt(q.get('region3_drive_pa'), 1e-3, '.0f')} ({100 * share:.0f} %)"
+
+
 def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settings: dict | None = None,
            tool_args: list[str] = ()) -> str:
     lines = ["# Robustness campaign (thesis section 3.3.3)", "", settings_line(settings, list(tool_args)), "",
@@ -300,10 +309,12 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settin
               "adaptive shifts (medians over runs)", "",
               "Dip, peak and energy are the plant's truth (output-shaft torque, on-coming clutch); "
               "'dip, observer' is the controller's own reading through the torque observer.", "",
-              "'Boost end' is the boost's end minus the plant's contact (positive: still on at the contact).", "",
+              "'Boost end' is the boost's end minus the plant's contact (positive: still on at the contact). "
+              "'Region-3 drive' is the drive's margin (median over the shifts it was on in) and the share of shifts "
+              "it was on in.", "",
               "| plant | strategy | shift time s | fill delay s | dip N m | peak N m | flare rad/s | energy J | dip, observer N m "
-              "| boost end ms |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
+              "| boost end ms | Region-3 drive kPa |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, p in summary.items():
         for label, key in (("baseline", "baseline"), ("adaptive, first", "adaptive_first"),
                            (f"adaptive, last {LEARNED_SHIFTS}", "adaptive_learned")):
@@ -311,7 +322,7 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settin
             lines.append(f"| {name} | {label} | {fmt(q['shift_time_s'], spec='.3f')} | {fmt(q['fill_delay_s'], spec='.3f')} | "
                          f"{fmt(q['true_torque_dip_nm'])} | {fmt(q['true_torque_peak_nm'])} | "
                          f"{fmt(q['turbine_flare_radps'])} | {fmt(q['true_clutch_energy_j'], spec='.0f')} | "
-                         f"{fmt(q['torque_dip_nm'])} | {fmt(q.get('over_boost_s'), 1e3)} |")
+                         f"{fmt(q['torque_dip_nm'])} | {fmt(q.get('over_boost_s'), 1e3)} | {drive(q)} |")
     lines += ["", f"## After learning minus the baseline (means of the last {LEARNED_SHIFTS} adaptive shifts of every run "
               "against all the baseline's shifts, +- 2 standard errors)", "",
               "Negative is better for every column; '(better)' / '(worse)' where the difference exceeds 2 SE.", "",

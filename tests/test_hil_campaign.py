@@ -46,11 +46,18 @@ def test_campaign_writes_runs_summary_and_report(tmp_path):
         for sh in json.loads(r.read_text())["shifts"]:
             assert 10 < sh["true_torque_dip_nm"] < 150 and 0 < sh["true_torque_peak_nm"] < 300
             assert 200 < sh["true_clutch_energy_j"] < 5000
+            # The Region-3 drive's margin on the shifts it drove (null on the others, and on
+            # every baseline shift), within the configured 100 kPa.
+            assert sh["region3_drive_pa"] is None or 0 < sh["region3_drive_pa"] <= 100e3
+        if json.loads(r.read_text())["strategy"] == "baseline":
+            assert all(sh["region3_drive_pa"] is None for sh in json.loads(r.read_text())["shifts"])
     d = s["plants"]["nominal"]["learned_minus_baseline"]["true_torque_dip_nm"]
     assert d["se"] > 0 and abs(d["diff"]) < 30
     report = (out / "report.md").read_text()
     assert "thesis 56 %" in report and "thesis 57 %" in report
     assert "After learning minus the baseline" in report
+    assert "| boost end ms | Region-3 drive kPa |" in report
+    assert s["plants"]["nominal"]["quality"]["baseline"]["region3_driven_share"] == 0
 
 
 def test_bad_manifest_is_refused_with_line_and_key(tmp_path):
@@ -95,6 +102,7 @@ def run_one(*args):
 def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[loops]\ntorque_phase = "30 ms"\nofg_margin = 1.05\nregion3_drive = "50 kPa"\n'
+                   'region3_drive_step_down = "10 kPa"\n'
                    '[adapter]\nwindow_shifts = 4\njacobian = "rls"\n[shaper]\nbaseline_fill = "170 ms"\n')
     r = run_one("--config", str(cfg), "--torque-phase", "0.045")
     assert r.returncode == 0, r.stderr
@@ -102,7 +110,7 @@ def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tm
     assert c["config"] == str(cfg)
     assert c["torque_phase_s"] == 0.045  # the command line's
     assert c["ofg_margin"] == 1.05 and c["adapter_window_shifts"] == 4 and c["adapter_jacobian"] == "rls"  # the file's
-    assert c["baseline_fill_s"] == 0.17 and c["region3_drive_pa"] == 50e3
+    assert c["baseline_fill_s"] == 0.17 and c["region3_drive_pa"] == 50e3 and c["region3_drive_step_down_pa"] == 10e3
     # Without a config, the controller's defaults.
     d = json.loads(run_one().stdout)["controller"]
     assert d["config"] is None and d["adapter_window_shifts"] == 8 and d["adapter_jacobian"] == "kalman"

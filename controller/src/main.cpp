@@ -251,6 +251,7 @@ int main(int argc, char** argv) {
           sm.e_t34_s = (m.t34_hat_s >= 0 && m.t34_s >= 0) ? m.t34_hat_s - m.t34_s : 0;
           sm.boost_time_s = m.boost_time_s;
           sm.stroke_pressure_pa = m.stroke_pressure_pa;
+          sm.region3_drive_pa = m.region3_driven ? m.region3_drive_margin_pa : 0;
           sm.shift_time_s = m.shift_time_s;
           sm.fill_delay_s = m.fill_delay_s;
           sm.torque_dip_nm = m.torque_dip_nm;

@@ -92,6 +92,11 @@ int main(int argc, char** argv) {
                  "the Region-3 drive's margin over the pressure at the plates, Pa (0: off; closed_loop.hpp)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  double region3_step_down_pa = controller::ClosedLoopParams{}.region3_drive_step_down_pa;
+  app.add_option("--region3-drive-step-down", region3_step_down_pa,
+                 "the drive's margin lost after a driven shift whose model t34 missed, Pa")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_flag("--noise-robust", robust, "adapter settings for noisy detected times (adapter.hpp noise_robust)");
   app.add_flag("--hold-f0", hold_f0, "adapt K1 and K2 only (F0 stays at its initial value)");
   app.add_option("--gain-decay", adapter.gain_decay, "k-th step scaled by N/(N+k); 0: full steps")
@@ -127,6 +132,7 @@ int main(int argc, char** argv) {
   if (app.count("--torque-law-min")) cfg.controller.loops.torque_law_min_s = torque_law_min;
   if (app.count("--ofg-margin")) cfg.controller.loops.ofg_margin = ofg_margin;
   if (app.count("--region3-drive")) cfg.controller.loops.region3_drive_pa = region3_drive_pa;
+  if (app.count("--region3-drive-step-down")) cfg.controller.loops.region3_drive_step_down_pa = region3_step_down_pa;
   cfg.seed = seed;
   auto& model = cfg.controller.model;
   // The prior's reference is the calibration, not the initial condition the run starts from.
@@ -168,6 +174,8 @@ int main(int argc, char** argv) {
                        {"torque_law_min_s", loops.torque_law_min_s},
                        {"ofg_margin", loops.ofg_margin},
                        {"region3_drive_pa", loops.region3_drive_pa},
+                       {"region3_drive_step_down_pa", loops.region3_drive_step_down_pa},
+                       {"region3_drive_step_up_pa", loops.region3_drive_step_up_pa},
                        {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},
                        {"t23_lag_s", cfg.controller.detector.t23_lag_s},
                        {"adapter_window_shifts", adapter.window_shifts},
@@ -212,6 +220,7 @@ int main(int argc, char** argv) {
     j["boost_time_s"] = m.boost_time_s;
     // The boost's end against the plant's contact (positive: still on at the contact).
     j["over_boost_s"] = num(s.truth.t23_s >= 0 ? m.boost_time_s - (s.truth.t23_s - m.start_s) : nan);
+    j["region3_drive_pa"] = num(m.region3_driven ? m.region3_drive_margin_pa : nan);  // null: not driven
     j["shift_time_s"] = num(m.shift_time_s);
     j["fill_delay_s"] = num(s.truth.t23_s >= 0 ? s.truth.t23_s - m.start_s : nan);
     j["torque_dip_nm"] = m.torque_dip_nm;
