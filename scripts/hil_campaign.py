@@ -263,6 +263,10 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
     return (f"Controller settings: {cfg}; torque phase {1e3 * settings['torque_phase_s']:.0f} ms, its law held to "
             f"{1e3 * settings['torque_law_min_s']:.0f} ms, off-going margin {settings['ofg_margin']:g}"
             + (f", Region-3 drive {settings['region3_drive_pa'] / 1e3:.0f} kPa" if "region3_drive_pa" in settings else "")
+            + (f" (down {settings['region3_drive_step_down_pa'] / 1e3:g} / up {settings['region3_drive_step_up_pa'] / 1e3:g} "
+               "kPa per driven shift)" if "region3_drive_step_down_pa" in settings else "")
+            + (f", first fill {1e3 * settings['first_boost_cap_s']:.0f} ms then {settings['approach_pa'] / 1e3:.0f} kPa"
+               if "first_boost_cap_s" in settings else "")
             + f", adapter window "
             f"{settings['adapter_window_shifts']} shifts, K prior {1e3 * settings['adapter_k_prior_s']:g} ms/unit, "
             f"Jacobian {settings['adapter_jacobian']}" + baseline_settings(settings)

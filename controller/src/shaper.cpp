@@ -23,8 +23,11 @@ double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchMod
           p.boost_end_x_fraction > 0
               ? est.region >= 2 && est.x_m <= model.x_free_m + p.boost_end_x_fraction * (model.x_max_m - model.x_free_m)
               : est.region >= 2 && est.p_pa >= estimated_stroke_pressure_pa(model) - th.eps_s_pa;
-      end = lower || capacity || t - s.start_s >= p.boost_max_s ||
-            (p.learn_boost_cap && th.boost_cap_s > 0 && t - s.start_s >= th.boost_cap_s);
+      const bool learned_cap = th.boost_cap_s > 0;
+      const double cap = learned_cap ? th.boost_cap_s : p.first_boost_cap_s;
+      const bool capped = p.learn_boost_cap && cap > 0 && t - s.start_s >= cap;
+      end = lower || capacity || t - s.start_s >= p.boost_max_s || capped;
+      s.approach = capped && !learned_cap && !lower && !capacity && p.approach_pa > 0;
     } else {
       end = t - s.start_s >= p.baseline_boost_s;
     }
@@ -48,7 +51,8 @@ double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchMod
       if (++s.forward_ticks >= 3) s.converged_p_s_pa = s.p_s_cmd_pa;
     }
   }
-  return s.p_s_cmd_pa + th.s2_paps * (t - s.boost_end_s);
+  const double stroke_pa = s.p_s_cmd_pa + th.s2_paps * (t - s.boost_end_s);
+  return s.approach ? std::max(stroke_pa, p.approach_pa) : stroke_pa;
 }
 
 Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, const ShaperState& s, const ShaperParams& p) {

@@ -177,6 +177,8 @@ int main(int argc, char** argv) {
                        {"region3_drive_step_down_pa", loops.region3_drive_step_down_pa},
                        {"region3_drive_step_up_pa", loops.region3_drive_step_up_pa},
                        {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},
+                       {"first_boost_cap_s", cfg.controller.shaper.first_boost_cap_s},
+                       {"approach_pa", cfg.controller.shaper.approach_pa},
                        {"t23_lag_s", cfg.controller.detector.t23_lag_s},
                        {"adapter_window_shifts", adapter.window_shifts},
                        {"adapter_k_prior_s", adapter.k_prior_s},

@@ -264,6 +264,9 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
     cfg.plant.sequence.repetitions = 6;
     cfg.plant.onc.*pl.field *= pl.scale;
     cfg.controller.shaper.learn_p_s = false;
+    // Nothing is learned here (no after_shift), so every shift would be a first one and
+    // take the first fill's approach; this test is of the fill learned shifts have.
+    cfg.controller.shaper.first_boost_cap_s = 0;
     Trace cur;
     cfg.on_tick = [&](const plant::PlantSim& ps, const controller::ControllerState& cs, const controller::ControllerInputs& in) {
       using controller::Phase;
@@ -482,6 +485,44 @@ TEST(ClosedLoop, TheRegion3DrivesMarginComesDownWhereTheModelMissesTheDrivenT34)
   }
   EXPECT_LT(lowest_pa, controller::ClosedLoopParams{}.region3_drive_pa - step_down_pa);
   EXPECT_LT(learned_misses, fixed_misses);
+}
+
+// The first fill (shaper.hpp, first_boost_cap_s / approach_pa) from a slow initial model:
+// without it the model keeps the boost on past the contact until the contact is detected,
+// and the piston meets the plates at boost pressure; with it the calibrated fill time ends
+// the boost before the contact and the approach pressure takes the piston there, so the
+// first shift dips far less, and the shifts after it learn as well.
+TEST(ClosedLoop, TheFirstFillTimeSparesASlowModelsFirstShift) {
+  struct Figures {
+    double first_over_boost_s = 0, first_dip_nm = 0, next_dip_nm = 0;
+  };
+  auto run = [](double first_cap_s) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.repetitions = 5;
+    cfg.controller.shaper.first_boost_cap_s = first_cap_s;
+    controller::AdapterParams ap;
+    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
+    cfg.controller.model.k1_fill *= 0.5;
+    cfg.controller.model.k2_fill *= 0.5;
+    cfg.after_shift = harness::learning_hook(ap);
+    const auto r = harness::run_closed_loop(cfg);
+    EXPECT_EQ(r.shifts.size(), 5u);
+    for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+    Figures f;
+    const auto& first = r.shifts.front();
+    f.first_over_boost_s = first.summary.boost_time_s - (first.truth.t23_s - first.summary.start_s);
+    f.first_dip_nm = first.truth_quality.torque_dip_nm;
+    for (size_t i = 1; i < r.shifts.size(); ++i) f.next_dip_nm += r.shifts[i].truth_quality.torque_dip_nm / 4;
+    std::printf("first fill time %3.0f ms: first shift's boost end %+.1f ms from the contact, dip %.1f N m; shifts 2-5 "
+                "dip %.1f N m\n",
+                first_cap_s * 1e3, f.first_over_boost_s * 1e3, f.first_dip_nm, f.next_dip_nm);
+    return f;
+  };
+  const Figures off = run(0), on = run(controller::ShaperParams{}.first_boost_cap_s);
+  EXPECT_GT(off.first_over_boost_s, 0.010);
+  EXPECT_LT(on.first_over_boost_s, 0.0);
+  EXPECT_LT(on.first_dip_nm, off.first_dip_nm - 10.0);
+  EXPECT_LT(on.next_dip_nm, off.next_dip_nm + 3.0);
 }
 
 // The learned boost cap (shaper.hpp, learn_boost_cap) against a slow initial model on

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "clutch_hil/controller/estimator.hpp"
 
 using namespace clutch_hil::controller;
@@ -38,6 +40,7 @@ TEST(Shaper, TheBoostEndsAtTheCapWhereASlowModelWouldBoostOn) {
   slow.k1_fill *= 0.5;
   slow.k2_fill *= 0.5;
   ShaperParams p;
+  p.first_boost_cap_s = 0;  // the learned cap alone (the first fill's is the next test's)
   auto boost_time = [&](const Theta1& th) {
     ShaperState s = shaper_start(0);
     EstimatorState e = initial_estimator_state(slow, 0);
@@ -56,4 +59,52 @@ TEST(Shaper, TheBoostEndsAtTheCapWhereASlowModelWouldBoostOn) {
   EXPECT_NEAR(boost_time(capped), 0.110, 0.0021);
   p.learn_boost_cap = false;
   EXPECT_NEAR(boost_time(capped), uncapped, 1e-12);
+}
+
+// Before any contact has been seen, the calibrated first fill time caps the boost, and
+// where it (not the model) ended it the stroke stage approaches the contact at the approach
+// pressure; once a cap is learned, or where the model ends the boost first, the stroke
+// stage is the stroke pressure as before.
+TEST(Shaper, TheFirstFillTimeCapsAnUnprovenModelsBoostAndTheApproachFollows) {
+  struct Fill {
+    double boost_end_s = -1, stroke_min_pa = 1e9;
+  };
+  auto fill = [](const ClutchModelParams& m, const Theta1& th, const ShaperParams& p) {
+    ShaperState s = shaper_start(0);
+    EstimatorState e = initial_estimator_state(m, 0);
+    const double dt = 0.002;
+    Fill f;
+    for (int k = 0; k < 100; ++k) {  // 200 ms: the model's t23 ends no stage here
+      const double t = k * dt;
+      const double cmd = shaper_command(s, e, m, false, t, dt, th, p);
+      if (s.stage == ShaperStage::kStroke) f.stroke_min_pa = std::min(f.stroke_min_pa, cmd);
+      e = estimator_step(e, cmd, 80, dt, m);
+    }
+    f.boost_end_s = s.boost_end_s;
+    return f;
+  };
+  ClutchModelParams slow;
+  slow.k1_fill *= 0.5;
+  slow.k2_fill *= 0.5;
+  ShaperParams p;
+  p.first_boost_cap_s = 0.115;
+  p.approach_pa = 200e3;
+  const Fill first = fill(slow, Theta1{}, p);
+  EXPECT_NEAR(first.boost_end_s, 0.115, 0.0021);
+  EXPECT_GE(first.stroke_min_pa, 200e3);  // the approach, not the ~100 kPa stroke pressure
+  Theta1 learned;
+  learned.boost_cap_s = 0.110;
+  const Fill later = fill(slow, learned, p);
+  EXPECT_NEAR(later.boost_end_s, 0.110, 0.0021);
+  EXPECT_LT(later.stroke_min_pa, 150e3);
+  // A fast model ends the boost itself, before the first fill time: no approach.
+  ClutchModelParams fast;
+  fast.k1_fill *= 2;
+  fast.k2_fill *= 2;
+  const Fill quick = fill(fast, Theta1{}, p);
+  EXPECT_LT(quick.boost_end_s, 0.100);
+  EXPECT_LT(quick.stroke_min_pa, 150e3);
+  // Off (0): the slow model boosts on past the first fill time.
+  p.first_boost_cap_s = 0;
+  EXPECT_GT(fill(slow, Theta1{}, p).boost_end_s, 0.120);
 }

@@ -1,10 +1,13 @@
 // Open-loop shaper of Regions 1-2, theta1 = {eps_s, P_s, s2} (thesis section 3.4).
 //
-// Boost: the boost pressure is commanded until the earlier of
+// Boost: the boost pressure is commanded until the earliest of
 //   lower limit: the estimated pressure is within eps_s of the estimated stroke pressure
 //                (the model pressure where the clutch gains capacity, at x_free), or
-//   upper limit: t23 detected from torque, or the model's t23 reached.
-// Stroke: P_s + s2 (t - t_boost_end) until torque capacity (t23 or model t23).
+//   upper limit: t23 detected from torque, or the model's t23 reached, or
+//   (beyond the thesis) the boost cap: learned from the detected contacts, or before any,
+//   the calibrated first fill time (ShaperParams::first_boost_cap_s).
+// Stroke: P_s + s2 (t - t_boost_end) until torque capacity (t23 or model t23); after a
+// boost the first fill time ended, at least the approach pressure.
 // Stroke-pressure learning (3.4.2): P_s is commanded deliberately low; when the model's
 // piston reverses (under-stroke), P_s is raised within the shift until it moves forward
 // again; the converged values of several shifts are averaged into the learned P_s.
@@ -70,6 +73,23 @@ struct ShaperParams {
   // 2 ms after it binds only on an over-boost and leaves the fill profile the onset's shape
   // is calibrated on alone. (A cap 4 ms before the contact bound on learned shifts too,
   // their onsets then read badly: campaign t23 p95 up to 90 ms, 222/225 converged.)
+  // Before any contact has been seen (no cap learned yet: the first shift, or the first
+  // after the learned state was lost) the cap is this calibrated fill time instead, and
+  // where it, not the model, ends the boost, the stroke stage approaches the contact at
+  // approach_pa instead of the stroke pressure (beyond the thesis). Why: the first shift's
+  // model may be far off, and a slow one keeps the boost on past the contact until the
+  // contact is detected (~25 ms later, sensor-limited), driving the piston into the plates at
+  // boost pressure: campaign first-shift dips of 72-96 N m against the baseline's worst
+  // 46-56. 115 ms is the nominal plant's contact under this boost less ~8 ms (the
+  // earliest of the nine plants, x_max -10 %, is at 112). approach_pa is just above the
+  // pressure at the plates (~190 kPa here), so the piston closes the gap and crosses Region
+  // 3 at a moderate push but cannot be driven hard into the plates before the contact is
+  // declared; the stroke pressure instead (~100 kPa) crawls, and the onset test reads such a
+  // creep 15-170 ms late. Measured (controller/README.md, session 10): cap 110 / 112 / 115
+  // ms with 200 kPa, 110 with 215 kPa; 115 / 200 kept every plant's convergence. 0: off;
+  // learn_boost_cap false turns both caps off (the first fill time is the cap's start).
+  double first_boost_cap_s = 0.115;
+  double approach_pa = 200e3;
   bool learn_boost_cap = true;
   int boost_cap_shifts = 3;
   double boost_cap_lead_s = -0.002;
@@ -80,6 +100,7 @@ enum class ShaperStage { kBoost, kStroke, kDone };
 struct ShaperState {
   ShaperStage stage = ShaperStage::kBoost;
   double start_s = 0, boost_end_s = -1;
+  bool approach = false;           // the first shift's cap ended the boost: approach_pa follows
   double p_s_cmd_pa = 0;           // stroke pressure commanded in this shift
   bool reversed_seen = false;
   double converged_p_s_pa = -1;    // this shift's converged stroke pressure (learning)
