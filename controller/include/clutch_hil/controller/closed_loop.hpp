@@ -85,7 +85,7 @@ struct ClosedLoopParams {
   // learned dip by 3-7 N m on every plant, but on x_free -10 % (whose Region-3 length the
   // model does not adapt: it fits the undriven crawl through K1, K2) the model puts a
   // hard-driven crawl's t34 ~10 ms late, and driven and undriven shifts then disagree
-  // (campaign convergence there 20/25); 70 kPa keeps it (controller/README.md). The model's
+  // (campaign convergence there 19-20/25); 70 kPa keeps it (controller/README.md). The model's
   // own miss is the evidence of how hard this plant's piston may be driven by it; the slow
   // rise against the fast fall keeps misses rare once it has settled. 0: off.
   double region3_drive_pa = 100e3;
