@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cstdio>
 #include <cstdlib>
 #include <thread>
@@ -32,7 +33,6 @@ TEST(SocketCanVcan, FramesSentByTheTransportAreSeenByCandump) {
   SocketCanTransport tx(kIf);
   FILE* dump = ::popen("timeout 10 candump -L -n 3 vcan0,110:7FF 2>&1", "r");
   ASSERT_NE(dump, nullptr);
-  std::this_thread::sleep_for(500ms);  // candump has bound its socket
   std::vector<CanFrame> sent;
   for (uint8_t i = 0; i < 3; ++i) {
     TcmSpeeds s;
@@ -40,9 +40,21 @@ TEST(SocketCanVcan, FramesSentByTheTransportAreSeenByCandump) {
     s.turbine_speed_valid = 1;
     CanFrame f;
     encode(s, i, f);
-    ASSERT_EQ(tx.send(f), IoStatus::kOk) << tx.last_error();
     sent.push_back(f);
   }
+  // The burst again every 200 ms until candump has its three: it binds its socket some
+  // time after popen returns (under load, in the VM, more than the 500 ms once slept here),
+  // and a frame sent before that is not seen. It may so start mid-burst: the frames it
+  // saw are then the burst's in cyclic order.
+  std::atomic<bool> done{false};
+  std::atomic<int> send_errors{0};
+  std::thread sender([&] {
+    while (!done) {
+      for (const CanFrame& f : sent)
+        if (tx.send(f) != IoStatus::kOk) ++send_errors;
+      std::this_thread::sleep_for(200ms);
+    }
+  });
   std::vector<LoggedFrame> seen;
   char line[256];
   std::string all;
@@ -51,11 +63,17 @@ TEST(SocketCanVcan, FramesSentByTheTransportAreSeenByCandump) {
     std::string err;
     if (auto lf = parse_log_line(line, err)) seen.push_back(*lf);
   }
+  done = true;
+  sender.join();
+  EXPECT_EQ(send_errors, 0) << tx.last_error();
   EXPECT_EQ(::pclose(dump), 0) << all;
   ASSERT_EQ(seen.size(), 3u) << all;
+  size_t k = 0;
+  while (k < 3 && !(seen[0].frame == sent[k])) ++k;
+  ASSERT_LT(k, 3u) << all;
   for (size_t i = 0; i < 3; ++i) {
     EXPECT_EQ(seen[i].channel, "vcan0");
-    EXPECT_EQ(seen[i].frame, sent[i]);
+    EXPECT_EQ(seen[i].frame, sent[(k + i) % 3]) << all;
   }
 }
 
