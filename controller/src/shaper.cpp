@@ -38,7 +38,9 @@ double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchMod
   }
   // The adaptive shaper trusts the model's t23 or the detected one; the baseline its
   // calibrated fill time (or, without one, torque feedback).
-  const bool filled = p.adaptive ? capacity : p.baseline_fill_s > 0 ? t - s.start_s >= p.baseline_fill_s : t23_detected;
+  const bool approach_filled = s.approach && p.approach_fill_s > 0 && t - s.boost_end_s >= p.approach_fill_s;
+  const bool filled = p.adaptive ? capacity || approach_filled
+                                 : p.baseline_fill_s > 0 ? t - s.start_s >= p.baseline_fill_s : t23_detected;
   if (s.stage == ShaperStage::kStroke && filled) s.stage = ShaperStage::kDone;
   if (s.stage == ShaperStage::kStroke && p.adaptive && p.learn_p_s && s.converged_p_s_pa < 0) {
     // Under-stroke technique: raise P_s while the model piston goes back; the value at

@@ -487,11 +487,12 @@ TEST(ClosedLoop, TheRegion3DrivesMarginComesDownWhereTheModelMissesTheDrivenT34)
   EXPECT_LT(learned_misses, fixed_misses);
 }
 
-// The first fill (shaper.hpp, first_boost_cap_s / approach_pa) from a slow initial model:
-// without it the model keeps the boost on past the contact until the contact is detected,
-// and the piston meets the plates at boost pressure; with it the calibrated fill time ends
-// the boost before the contact and the approach pressure takes the piston there, so the
-// first shift dips far less, and the shifts after it learn as well.
+// The first fill (shaper.hpp, first_boost_cap_s / approach_pa / approach_fill_s) from a
+// slow initial model: without it the model keeps the boost on past the contact until the
+// contact is detected, and the piston meets the plates at boost pressure; with it the
+// calibrated fill time ends the boost before the contact, the approach pressure takes the
+// piston there and the torque phase begins by the clock, so the first shift dips no more
+// than a learned one, and the shifts after it learn as well.
 TEST(ClosedLoop, TheFirstFillTimeSparesASlowModelsFirstShift) {
   struct Figures {
     double first_over_boost_s = 0, first_dip_nm = 0, next_dip_nm = 0;
@@ -521,7 +522,7 @@ TEST(ClosedLoop, TheFirstFillTimeSparesASlowModelsFirstShift) {
   const Figures off = run(0), on = run(controller::ShaperParams{}.first_boost_cap_s);
   EXPECT_GT(off.first_over_boost_s, 0.010);
   EXPECT_LT(on.first_over_boost_s, 0.0);
-  EXPECT_LT(on.first_dip_nm, off.first_dip_nm - 10.0);
+  EXPECT_LT(on.first_dip_nm, off.first_dip_nm - 15.0);
   EXPECT_LT(on.next_dip_nm, off.next_dip_nm + 3.0);
 }
 

@@ -67,7 +67,7 @@ TEST(Shaper, TheBoostEndsAtTheCapWhereASlowModelWouldBoostOn) {
 // stage is the stroke pressure as before.
 TEST(Shaper, TheFirstFillTimeCapsAnUnprovenModelsBoostAndTheApproachFollows) {
   struct Fill {
-    double boost_end_s = -1, stroke_min_pa = 1e9;
+    double boost_end_s = -1, stroke_min_pa = 1e9, filled_s = -1;
   };
   auto fill = [](const ClutchModelParams& m, const Theta1& th, const ShaperParams& p) {
     ShaperState s = shaper_start(0);
@@ -78,6 +78,7 @@ TEST(Shaper, TheFirstFillTimeCapsAnUnprovenModelsBoostAndTheApproachFollows) {
       const double t = k * dt;
       const double cmd = shaper_command(s, e, m, false, t, dt, th, p);
       if (s.stage == ShaperStage::kStroke) f.stroke_min_pa = std::min(f.stroke_min_pa, cmd);
+      if (s.stage == ShaperStage::kDone && f.filled_s < 0) f.filled_s = t;
       e = estimator_step(e, cmd, 80, dt, m);
     }
     f.boost_end_s = s.boost_end_s;
@@ -89,14 +90,17 @@ TEST(Shaper, TheFirstFillTimeCapsAnUnprovenModelsBoostAndTheApproachFollows) {
   ShaperParams p;
   p.first_boost_cap_s = 0.115;
   p.approach_pa = 200e3;
+  p.approach_fill_s = 0.010;
   const Fill first = fill(slow, Theta1{}, p);
   EXPECT_NEAR(first.boost_end_s, 0.115, 0.0021);
   EXPECT_GE(first.stroke_min_pa, 200e3);  // the approach, not the ~100 kPa stroke pressure
+  EXPECT_NEAR(first.filled_s - first.boost_end_s, 0.010, 0.0021);  // and its fill ends by the clock
   Theta1 learned;
   learned.boost_cap_s = 0.110;
   const Fill later = fill(slow, learned, p);
   EXPECT_NEAR(later.boost_end_s, 0.110, 0.0021);
   EXPECT_LT(later.stroke_min_pa, 150e3);
+  EXPECT_LT(later.filled_s, 0);  // waits for t23 (none in these 200 ms)
   // A fast model ends the boost itself, before the first fill time: no approach.
   ClutchModelParams fast;
   fast.k1_fill *= 2;

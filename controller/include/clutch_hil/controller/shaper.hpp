@@ -7,7 +7,8 @@
 //   (beyond the thesis) the boost cap: learned from the detected contacts, or before any,
 //   the calibrated first fill time (ShaperParams::first_boost_cap_s).
 // Stroke: P_s + s2 (t - t_boost_end) until torque capacity (t23 or model t23); after a
-// boost the first fill time ended, at least the approach pressure.
+// boost the first fill time ended, at least the approach pressure, and for at most the
+// approach's fill time.
 // Stroke-pressure learning (3.4.2): P_s is commanded deliberately low; when the model's
 // piston reverses (under-stroke), P_s is raised within the shift until it moves forward
 // again; the converged values of several shifts are averaged into the learned P_s.
@@ -90,6 +91,14 @@ struct ShaperParams {
   // learn_boost_cap false turns both caps off (the first fill time is the cap's start).
   double first_boost_cap_s = 0.115;
   double approach_pa = 200e3;
+  // The approach's fill ends by the clock this long after the boost (or at the detected or
+  // modelled t23 if sooner), as the calibrated baseline's does (thesis 2.2.2 / 3.2): the
+  // onset test reads the approach's soft contact ~44 ms late, and the torque phase (with
+  // the off-going clutch's release) waited for it while Region 3 crawled at the approach
+  // pressure: first-shift dips ~57 N m. By the clock the torque phase begins about at the
+  // contact and its law takes the piston on (traced, nominal, K1 = K2 = 0.5 x: 57.7 ->
+  // 47.6 N m; 10 / 15 / 20 ms: 47.6 / 48.6 / 50.0). 0: wait for t23.
+  double approach_fill_s = 0.010;
   bool learn_boost_cap = true;
   int boost_cap_shifts = 3;
   double boost_cap_lead_s = -0.002;
