@@ -267,6 +267,7 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
                "kPa per driven shift)" if "region3_drive_step_down_pa" in settings else "")
             + (f", first fill {1e3 * settings['first_boost_cap_s']:.0f} ms then {settings['approach_pa'] / 1e3:.0f} kPa"
                if "first_boost_cap_s" in settings else "")
+            + (f" for {1e3 * settings['approach_fill_s']:.0f} ms" if "approach_fill_s" in settings else "")
             + f", adapter window "
             f"{settings['adapter_window_shifts']} shifts, K prior {1e3 * settings['adapter_k_prior_s']:g} ms/unit, "
             f"Jacobian {settings['adapter_jacobian']}" + baseline_settings(settings)

@@ -179,6 +179,7 @@ int main(int argc, char** argv) {
                        {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},
                        {"first_boost_cap_s", cfg.controller.shaper.first_boost_cap_s},
                        {"approach_pa", cfg.controller.shaper.approach_pa},
+                       {"approach_fill_s", cfg.controller.shaper.approach_fill_s},
                        {"t23_lag_s", cfg.controller.detector.t23_lag_s},
                        {"adapter_window_shifts", adapter.window_shifts},
                        {"adapter_k_prior_s", adapter.k_prior_s},

@@ -42,6 +42,16 @@ std::function<void(const harness::ShiftRecord&, controller::ControllerState&, co
     learned.push_back(cs.theta1.p_s_pa);
   };
 }
+// The learning hook as the campaign runs it: the adapter's K prior on the calibration (the
+// model as cfg has it), and the model then started at k1_scale, k2_scale times that.
+std::function<void(const harness::ShiftRecord&, controller::ControllerState&, controller::ControllerParams&)> learning_from(
+    harness::ClosedLoopConfig& cfg, double k1_scale = 1.0, double k2_scale = 1.0) {
+  controller::AdapterParams ap;
+  ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
+  cfg.controller.model.k1_fill *= k1_scale;
+  cfg.controller.model.k2_fill *= k2_scale;
+  return harness::learning_hook(ap);
+}
 }  // namespace
 
 TEST(ClosedLoop, AdaptiveControllerShiftsTheNominalPlant) {
@@ -346,9 +356,7 @@ TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord
     cfg.plant.sequence.repetitions = 24;
     cfg.controller.loops.torque_phase_s = ramp_s;
     cfg.controller.loops.torque_law_min_s = law_min_s;
-    controller::AdapterParams ap;
-    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
-    cfg.after_shift = harness::learning_hook(ap);
+    cfg.after_shift = learning_from(cfg);
     const auto r = harness::run_closed_loop(cfg);
     Figures f;
     int n = 0;
@@ -391,9 +399,7 @@ TEST(ClosedLoop, TheRegion3DriveCutsTheDipAndKeepsTheModelsT34) {
     harness::ClosedLoopConfig cfg;
     cfg.plant.sequence.repetitions = 14;
     cfg.controller.loops.region3_drive_pa = drive_pa;
-    controller::AdapterParams ap;
-    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
-    auto learn = harness::learning_hook(ap);
+    auto learn = learning_from(cfg);
     Figures f;
     bool drive_next = false;
     cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
@@ -424,8 +430,8 @@ TEST(ClosedLoop, TheRegion3DriveCutsTheDipAndKeepsTheModelsT34) {
   const Figures off = run(0), on = run(controller::ClosedLoopParams{}.region3_drive_pa);
   EXPECT_EQ(off.driven, 0);
   EXPECT_GE(on.driven, on.n / 2);  // the model's t34 holds on most shifts
-  // 45.1 -> 40.0 N m here at 100 kPa (full campaign, last 10 shifts, against the baseline:
-  // -0.7 to -3.4 N m on all nine plants, where without the drive four were worse)
+  // 45.5 -> 42.0 N m here at 100 kPa (full campaign, last 10 shifts, against the baseline:
+  // -1.2 to -3.0 N m on all nine plants, where with the fixed 70 kPa drive four were worse)
   EXPECT_LT(on.dip_nm, off.dip_nm - 2.0);
   EXPECT_LT(on.peak_nm, off.peak_nm);
   EXPECT_LT(on.flare_radps, off.flare_radps + 0.5);
@@ -449,11 +455,7 @@ TEST(ClosedLoop, TheRegion3DrivesMarginComesDownWhereTheModelMissesTheDrivenT34)
     cfg.plant.sequence.repetitions = 20;
     cfg.plant.onc.x_free_m *= 0.9;
     cfg.controller.loops.region3_drive_step_down_pa = step_down_pa;
-    controller::AdapterParams ap;
-    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
-    cfg.controller.model.k1_fill *= k1_scale;
-    cfg.controller.model.k2_fill *= k2_scale;
-    auto learn = harness::learning_hook(ap);
+    auto learn = learning_from(cfg, k1_scale, k2_scale);
     Figures f;
     cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
       const auto& m = r.summary;
@@ -501,11 +503,7 @@ TEST(ClosedLoop, TheFirstFillTimeSparesASlowModelsFirstShift) {
     harness::ClosedLoopConfig cfg;
     cfg.plant.sequence.repetitions = 5;
     cfg.controller.shaper.first_boost_cap_s = first_cap_s;
-    controller::AdapterParams ap;
-    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
-    cfg.controller.model.k1_fill *= 0.5;
-    cfg.controller.model.k2_fill *= 0.5;
-    cfg.after_shift = harness::learning_hook(ap);
+    cfg.after_shift = learning_from(cfg, 0.5, 0.5);
     const auto r = harness::run_closed_loop(cfg);
     EXPECT_EQ(r.shifts.size(), 5u);
     for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
@@ -539,11 +537,8 @@ TEST(ClosedLoop, TheLearnedBoostCapEndsASlowModelsOverBoost) {
     harness::ClosedLoopConfig cfg;
     cfg.plant.sequence.repetitions = 8;
     cfg.plant.onc.x_max_m *= 0.9;
-    controller::AdapterParams ap;
-    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
-    cfg.controller.model.k1_fill *= 0.5;
     cfg.controller.shaper.learn_boost_cap = cap;
-    cfg.after_shift = harness::learning_hook(ap);
+    cfg.after_shift = learning_from(cfg, 0.5);
     const auto r = harness::run_closed_loop(cfg);
     Figures f;
     int n = 0;
