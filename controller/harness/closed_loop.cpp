@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -68,6 +69,8 @@ ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg) {
       if (m.t34_hat_s >= 0 && m.t34_s >= 0) rec.e_t34_s = m.t34_hat_s - m.t34_s;
       if (m.t23_s >= 0 && rec.truth.t23_s >= 0) rec.det_err_t23_s = (m.start_s + m.t23_s) - rec.truth.t23_s;
       if (m.t34_s >= 0 && rec.truth.t34_s >= 0) rec.det_err_t34_s = (m.start_s + m.t34_s) - rec.truth.t34_s;
+      rec.over_boost_s = rec.truth.t23_s >= 0 ? (m.start_s + m.boost_time_s) - rec.truth.t23_s
+                                              : std::numeric_limits<double>::quiet_NaN();
       if (cfg.after_shift) cfg.after_shift(rec, cs, cp);
       res.shifts.push_back(rec);
     }

@@ -31,6 +31,9 @@ struct ShiftRecord {
   TruthQuality truth_quality;
   double e_t23_s = 0, e_t34_s = 0;   // model minus detected (3.7)/(3.8)
   double det_err_t23_s = 0, det_err_t34_s = 0;  // detected minus truth
+  // The boost's end minus the plant's contact (t23), s: positive while the boost was still
+  // on at the contact (the piston driven into the plates at boost pressure). NaN: no contact.
+  double over_boost_s = 0;
 };
 
 struct ClosedLoopConfig {

@@ -221,8 +221,7 @@ int main(int argc, char** argv) {
     j["det_err_t34_s"] = num(m.t34_s >= 0 && s.truth.t34_s >= 0 ? s.det_err_t34_s : nan);
     j["stroke_pressure_pa"] = m.stroke_pressure_pa;
     j["boost_time_s"] = m.boost_time_s;
-    // The boost's end against the plant's contact (positive: still on at the contact).
-    j["over_boost_s"] = num(s.truth.t23_s >= 0 ? m.boost_time_s - (s.truth.t23_s - m.start_s) : nan);
+    j["over_boost_s"] = num(s.over_boost_s);  // positive: the boost still on at the contact
     j["region3_drive_pa"] = num(m.region3_driven ? m.region3_drive_margin_pa : nan);  // null: not driven
     j["shift_time_s"] = num(m.shift_time_s);
     j["fill_delay_s"] = num(s.truth.t23_s >= 0 ? s.truth.t23_s - m.start_s : nan);

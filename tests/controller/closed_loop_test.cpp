@@ -509,7 +509,7 @@ TEST(ClosedLoop, TheFirstFillTimeSparesASlowModelsFirstShift) {
     for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
     Figures f;
     const auto& first = r.shifts.front();
-    f.first_over_boost_s = first.summary.boost_time_s - (first.truth.t23_s - first.summary.start_s);
+    f.first_over_boost_s = first.over_boost_s;
     f.first_dip_nm = first.truth_quality.torque_dip_nm;
     for (size_t i = 1; i < r.shifts.size(); ++i) f.next_dip_nm += r.shifts[i].truth_quality.torque_dip_nm / 4;
     std::printf("first fill time %3.0f ms: first shift's boost end %+.1f ms from the contact, dip %.1f N m; shifts 2-5 "
@@ -545,7 +545,7 @@ TEST(ClosedLoop, TheLearnedBoostCapEndsASlowModelsOverBoost) {
     for (size_t i = 1; i < r.shifts.size(); ++i) {  // the first shift has no contact to learn from
       const auto& s = r.shifts[i];
       if (s.summary.aborted || s.truth.t23_s < 0) continue;
-      f.over_boost_s = std::max(f.over_boost_s, s.summary.boost_time_s - (s.truth.t23_s - s.summary.start_s));
+      f.over_boost_s = std::max(f.over_boost_s, s.over_boost_s);
       f.dip_nm += s.truth_quality.torque_dip_nm;
       ++n;
     }
