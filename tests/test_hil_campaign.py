@@ -81,7 +81,7 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     assert s["controller"]["adapter_window_shifts"] == 1
     report = (tmp_path / "out" / "report.md").read_text()
     assert "the baseline's boost 100 ms, stroke pressure 140 kPa, fill 160 ms" in report
-    assert "Region-3 drive 100 kPa (down 15 / up 1 kPa per driven shift), first fill 115 ms then 200 kPa" in report
+    assert "Region-3 drive 100 kPa (down 15 / up 1 kPa per driven shift), first fill 110 ms then 200 kPa" in report
     assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
     assert abs(run["shifts"][-1]["k1"] / 1.76e-10 - 0.5) < 0.5 * 0.05

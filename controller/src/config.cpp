@@ -50,6 +50,8 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"shaper", "first_boost_cap", Dim::kTime, &p.shaper.first_boost_cap_s},
       {"shaper", "approach_pressure", Dim::kPressure, &p.shaper.approach_pa},
       {"shaper", "approach_fill", Dim::kTime, &p.shaper.approach_fill_s},
+      {"shaper", "stroke_max", Dim::kTime, &p.shaper.stroke_max_s},  // the stroke stage's longest wait for t23
+      {"shaper", "boost_cap_crawl", Dim::kTime, &p.shaper.boost_cap_crawl_s},
       {"loops", "torque_phase", Dim::kTime, &p.loops.torque_phase_s},
       {"loops", "torque_law_min", Dim::kTime, &p.loops.torque_law_min_s},
       {"loops", "inertia_phase", Dim::kTime, &p.loops.inertia_phase_s},

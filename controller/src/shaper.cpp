@@ -28,18 +28,27 @@ double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchMod
       const bool capped = p.learn_boost_cap && cap > 0 && t - s.start_s >= cap;
       end = lower || capacity || t - s.start_s >= p.boost_max_s || capped;
       s.approach = capped && !learned_cap && !lower && !capacity && p.approach_pa > 0;
+      s.model_ended = lower && !capacity;
     } else {
       end = t - s.start_s >= p.baseline_boost_s;
     }
     if (!end) return p.boost_pa;
     s.stage = ShaperStage::kStroke;
     s.boost_end_s = t;
+    s.approach_start_s = t;
     s.p_s_cmd_pa = !p.adaptive ? p.baseline_p_s_pa : (p.learn_p_s ? th.p_s_pa - p.undershoot_pa : th.p_s_pa);
   }
   // The adaptive shaper trusts the model's t23 or the detected one; the baseline its
   // calibrated fill time (or, without one, torque feedback).
-  const bool approach_filled = s.approach && p.approach_fill_s > 0 && t - s.boost_end_s >= p.approach_fill_s;
-  const bool filled = p.adaptive ? capacity || approach_filled
+  if (s.stage == ShaperStage::kStroke && p.adaptive && !s.approach && !s.overdue && !capacity && p.stroke_max_s > 0 &&
+      t - s.boost_end_s >= p.stroke_max_s) {
+    // Overdue: the approach takes the piston on from here (shaper.hpp, stroke_max_s).
+    s.overdue = true;
+    s.approach = p.approach_pa > 0;
+    s.approach_start_s = t;
+  }
+  const bool approach_filled = s.approach && p.approach_fill_s > 0 && t - s.approach_start_s >= p.approach_fill_s;
+  const bool filled = p.adaptive ? capacity || approach_filled || (s.overdue && !s.approach)
                                  : p.baseline_fill_s > 0 ? t - s.start_s >= p.baseline_fill_s : t23_detected;
   if (s.stage == ShaperStage::kStroke && filled) s.stage = ShaperStage::kDone;
   if (s.stage == ShaperStage::kStroke && p.adaptive && p.learn_p_s && s.converged_p_s_pa < 0) {
@@ -66,9 +75,13 @@ Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, con
   return n;
 }
 
-Theta1 learn_boost_cap(const Theta1& th, std::vector<double>& samples, double t23_s, const ShaperParams& p) {
+Theta1 learn_boost_cap(const Theta1& th, std::vector<double>& samples, const ShaperState& s, double t23_s,
+                       const ShaperParams& p) {
   Theta1 n = th;
   if (!p.adaptive || !p.learn_boost_cap || !(t23_s > 0)) return n;
+  const bool crawled = s.model_ended && s.boost_end_s >= 0 && p.boost_cap_crawl_s > 0 &&
+                       t23_s - (s.boost_end_s - s.start_s) > p.boost_cap_crawl_s;
+  if (crawled) return n;
   samples.push_back(t23_s);
   while (static_cast<int>(samples.size()) > std::max(1, p.boost_cap_shifts)) samples.erase(samples.begin());
   std::vector<double> v = samples;

@@ -125,6 +125,7 @@ void finish(ControllerState& s, const ControllerInputs& in, bool aborted, const 
   m.t34_s = s.detector.t34_s < 0 ? -1 : s.detector.t34_s - m.start_s;
   m.boost_time_s = s.shaper.boost_end_s < 0 ? in.t_s - m.start_s : s.shaper.boost_end_s - m.start_s;
   m.stroke_pressure_pa = s.shaper.p_s_cmd_pa;
+  m.fill_overdue = s.shaper.overdue;
   m.converged_p_s_pa = s.shaper.converged_p_s_pa;
   m.fill_delay_s = m.t23_s;
   if (!aborted) m.shift_time_s = in.t_s - m.start_s;

@@ -178,6 +178,8 @@ int main(int argc, char** argv) {
                        {"region3_drive_step_up_pa", loops.region3_drive_step_up_pa},
                        {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},
                        {"first_boost_cap_s", cfg.controller.shaper.first_boost_cap_s},
+                       {"stroke_max_s", cfg.controller.shaper.stroke_max_s},
+                       {"boost_cap_crawl_s", cfg.controller.shaper.boost_cap_crawl_s},
                        {"approach_pa", cfg.controller.shaper.approach_pa},
                        {"approach_fill_s", cfg.controller.shaper.approach_fill_s},
                        {"t23_lag_s", cfg.controller.detector.t23_lag_s},
@@ -221,6 +223,7 @@ int main(int argc, char** argv) {
     j["det_err_t34_s"] = num(m.t34_s >= 0 && s.truth.t34_s >= 0 ? s.det_err_t34_s : nan);
     j["stroke_pressure_pa"] = m.stroke_pressure_pa;
     j["boost_time_s"] = m.boost_time_s;
+    j["fill_overdue"] = m.fill_overdue;
     j["over_boost_s"] = num(s.over_boost_s);  // positive: the boost still on at the contact
     j["region3_drive_pa"] = num(m.region3_driven ? m.region3_drive_margin_pa : nan);  // null: not driven
     j["shift_time_s"] = num(m.shift_time_s);

@@ -13,6 +13,12 @@
 using namespace clutch_hil;
 
 namespace {
+
+// The sample quantile f of v (nearest rank), -1 for none.
+double q(std::vector<double> v, double f) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? -1.0 : v[std::min(v.size() - 1, static_cast<size_t>(f * static_cast<double>(v.size())))];
+}
 void print(const harness::ClosedLoopResult& r) {
   for (int i = 1; i < protocol::kDecodeErrorCount; ++i)
     if (r.controller_rx.rejected[static_cast<size_t>(i)] || r.plant_rx.rejected[static_cast<size_t>(i)])
@@ -139,10 +145,12 @@ TEST(ClosedLoop, StrokePressureLearnedByUnderStroking) {
   // F0AndStrokePressureLearnedOnPlantsWithAnotherF0). It needs a stroke stage long enough
   // to raise P_s out of a reversal (10 kPa at 400 kPa/s: 25 ms): the pressure-domain boost
   // end (its fill ~0.35 s); the default position-domain end leaves 5-10 ms and never
-  // converges.
+  // converges. That long stroke stage is the technique's, so the stroke stage's wait for
+  // t23 is not bounded here (stroke_max_s: it would end the fill after 25 ms).
   harness::ClosedLoopConfig cfg;
   cfg.plant.sequence.repetitions = 10;
   cfg.controller.shaper.boost_end_x_fraction = 0;
+  cfg.controller.shaper.stroke_max_s = 0;
   std::vector<double> learned;
   cfg.after_shift =
       recording_p_s(harness::learning_hook(controller::AdapterParams{}, nullptr, /*adapt_theta0=*/false), learned);
@@ -264,10 +272,6 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
     Eigen::Matrix2d info = Eigen::Matrix2d::Zero();
   };
   std::vector<Trace> traces;
-  auto q = [](std::vector<double> v, double f) {
-    std::sort(v.begin(), v.end());
-    return v.empty() ? -1.0 : v[std::min(v.size() - 1, static_cast<size_t>(f * static_cast<double>(v.size())))];
-  };
   std::printf("%-10s %9s %9s %9s %9s %9s\n", "plant", "t23 mean", "t23 p50", "t23 p95", "t34 p50", "t34 p95");
   for (const Plant& pl : plants) {
     harness::ClosedLoopConfig cfg;
@@ -356,25 +360,28 @@ TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord
     cfg.plant.sequence.repetitions = 24;
     cfg.controller.loops.torque_phase_s = ramp_s;
     cfg.controller.loops.torque_law_min_s = law_min_s;
+    // The ramp's own effect: the Region-3 drive (next test), once on, sets how hard the
+    // piston crosses Region 3 whatever the ramp, and whether it is on in a shift depends on
+    // the run's history, which would then decide the comparison.
+    cfg.controller.loops.region3_drive_pa = 0;
     cfg.after_shift = learning_from(cfg);
     const auto r = harness::run_closed_loop(cfg);
-    Figures f;
-    int n = 0;
+    // Medians: a run of 20 shifts may hold one or two whose soft contact the onset test
+    // reads ~100 ms late (0.3 % of the campaign's shifts), and a mean would then judge the
+    // ramp by that chance.
+    std::vector<double> dip_nm, shift_s, t23_abs_err_s;
     for (size_t i = 4; i < r.shifts.size(); ++i) {  // after the first learning steps
       const auto& s = r.shifts[i];
       EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
       if (s.summary.aborted || s.summary.t23_s < 0 || s.truth.t23_s < 0) continue;
-      f.dip_nm += s.truth_quality.torque_dip_nm;
-      f.shift_s += s.summary.shift_time_s;
-      f.t23_abs_err_s += std::abs(s.det_err_t23_s);
-      ++n;
+      dip_nm.push_back(s.truth_quality.torque_dip_nm);
+      shift_s.push_back(s.summary.shift_time_s);
+      t23_abs_err_s.push_back(std::abs(s.det_err_t23_s));
     }
-    EXPECT_GE(n, 15);
-    f.dip_nm /= n;
-    f.shift_s /= n;
-    f.t23_abs_err_s /= n;
-    std::printf("ramp %.0f ms, law held %.0f ms: dip %.1f N m, shift %.3f s, |t23 error| %.1f ms (%d shifts)\n", ramp_s * 1e3,
-                law_min_s * 1e3, f.dip_nm, f.shift_s, f.t23_abs_err_s * 1e3, n);
+    EXPECT_GE(dip_nm.size(), 15u);
+    const Figures f{q(dip_nm, 0.5), q(shift_s, 0.5), q(t23_abs_err_s, 0.5)};
+    std::printf("ramp %.0f ms, law held %.0f ms: median dip %.1f N m, shift %.3f s, |t23 error| %.1f ms (%zu shifts)\n",
+                ramp_s * 1e3, law_min_s * 1e3, f.dip_nm, f.shift_s, f.t23_abs_err_s * 1e3, dip_nm.size());
     return f;
   };
   const controller::ClosedLoopParams defaults;

@@ -10,35 +10,79 @@
 
 using namespace clutch_hil::controller;
 
+namespace {
+// The calibrated model with both fill-flow coefficients scaled (< 1: a slow model).
+ClutchModelParams model_scaled(double k) {
+  ClutchModelParams m;
+  m.k1_fill *= k;
+  m.k2_fill *= k;
+  return m;
+}
+
+// A finished fill whose boost ended at boost_end_s (from its start at 0), by the model's
+// lower limit or not (a cap).
+ShaperState fill_ended_at(double boost_end_s, bool by_model) {
+  ShaperState s = shaper_start(0);
+  s.stage = ShaperStage::kDone;
+  s.boost_end_s = boost_end_s;
+  s.model_ended = by_model;
+  return s;
+}
+}  // namespace
+
 TEST(Shaper, TheBoostCapIsTheMedianOfTheLastContactsLessTheLead) {
+  const ShaperState fill = fill_ended_at(0.110, true);  // 10 ms or more before every contact below
   ShaperParams p;
+  p.boost_cap_crawl_s = 0;  // every shift teaches (the crawl's rule is the next test's)
   p.boost_cap_shifts = 3;
   p.boost_cap_lead_s = 0.004;
   std::vector<double> samples;
   Theta1 th;
   EXPECT_LT(th.boost_cap_s, 0);  // none before a contact is seen
-  th = learn_boost_cap(th, samples, -1, p);  // not detected: nothing learned
+  th = learn_boost_cap(th, samples, fill, -1, p);  // not detected: nothing learned
   EXPECT_LT(th.boost_cap_s, 0);
   EXPECT_TRUE(samples.empty());
-  th = learn_boost_cap(th, samples, 0.130, p);
+  th = learn_boost_cap(th, samples, fill, 0.130, p);
   EXPECT_NEAR(th.boost_cap_s, 0.126, 1e-12);
-  th = learn_boost_cap(th, samples, 0.120, p);
+  th = learn_boost_cap(th, samples, fill, 0.120, p);
   EXPECT_NEAR(th.boost_cap_s, 0.121, 1e-12);  // median of two: their mean
-  th = learn_boost_cap(th, samples, 0.200, p);  // an outlier does not move the median far
+  th = learn_boost_cap(th, samples, fill, 0.200, p);  // an outlier does not move the median far
   EXPECT_NEAR(th.boost_cap_s, 0.126, 1e-12);
-  th = learn_boost_cap(th, samples, 0.122, p);  // the oldest (0.130) leaves the window
+  th = learn_boost_cap(th, samples, fill, 0.122, p);  // the oldest (0.130) leaves the window
   EXPECT_EQ(samples.size(), 3u);
   EXPECT_NEAR(th.boost_cap_s, 0.118, 1e-12);
   // The baseline, or the cap switched off, learns nothing.
   ShaperParams off = p;
   off.learn_boost_cap = false;
-  EXPECT_EQ(learn_boost_cap(Theta1{}, samples, 0.1, off).boost_cap_s, Theta1{}.boost_cap_s);
+  EXPECT_EQ(learn_boost_cap(Theta1{}, samples, fill, 0.1, off).boost_cap_s, Theta1{}.boost_cap_s);
+}
+
+// A contact the piston crawled to at the stroke pressure after the model ended the boost
+// early says little about when the boost would have reached it: it teaches the cap
+// nothing, while a cap-ended boost always teaches (so a cap that came early can grow).
+TEST(Shaper, AContactCrawledToAfterAModelEndedBoostTeachesTheCapNothing) {
+  ShaperParams p;
+  p.boost_cap_lead_s = -0.002;
+  p.boost_cap_crawl_s = 0.020;
+  std::vector<double> samples;
+  Theta1 th = learn_boost_cap(Theta1{}, samples, fill_ended_at(0.090, true), 0.160, p);  // crawled 70 ms
+  EXPECT_LT(th.boost_cap_s, 0);
+  EXPECT_TRUE(samples.empty());
+  th = learn_boost_cap(th, samples, fill_ended_at(0.110, true), 0.125, p);  // 15 ms: a boost's contact
+  EXPECT_NEAR(th.boost_cap_s, 0.127, 1e-12);
+  th = learn_boost_cap(th, samples, fill_ended_at(0.084, true), 0.198, p);  // crawled: the cap stays
+  EXPECT_NEAR(th.boost_cap_s, 0.127, 1e-12);
+  EXPECT_EQ(samples.size(), 1u);
+  th = learn_boost_cap(th, samples, fill_ended_at(0.127, false), 0.187, p);  // the cap ended it: teaches
+  EXPECT_EQ(samples.size(), 2u);
+  EXPECT_NEAR(th.boost_cap_s, 0.5 * (0.125 + 0.187) + 0.002, 1e-12);
+  p.boost_cap_crawl_s = 0;  // off: the crawl teaches too
+  th = learn_boost_cap(th, samples, fill_ended_at(0.084, true), 0.198, p);
+  EXPECT_EQ(samples.size(), 3u);
 }
 
 TEST(Shaper, TheBoostEndsAtTheCapWhereASlowModelWouldBoostOn) {
-  ClutchModelParams slow;
-  slow.k1_fill *= 0.5;
-  slow.k2_fill *= 0.5;
+  const ClutchModelParams slow = model_scaled(0.5);
   ShaperParams p;
   p.first_boost_cap_s = 0;  // the learned cap alone (the first fill's is the next test's)
   auto boost_time = [&](const Theta1& th) {
@@ -68,6 +112,7 @@ TEST(Shaper, TheBoostEndsAtTheCapWhereASlowModelWouldBoostOn) {
 TEST(Shaper, TheFirstFillTimeCapsAnUnprovenModelsBoostAndTheApproachFollows) {
   struct Fill {
     double boost_end_s = -1, stroke_min_pa = 1e9, filled_s = -1;
+    bool model_ended = false;
   };
   auto fill = [](const ClutchModelParams& m, const Theta1& th, const ShaperParams& p) {
     ShaperState s = shaper_start(0);
@@ -82,19 +127,20 @@ TEST(Shaper, TheFirstFillTimeCapsAnUnprovenModelsBoostAndTheApproachFollows) {
       e = estimator_step(e, cmd, 80, dt, m);
     }
     f.boost_end_s = s.boost_end_s;
+    f.model_ended = s.model_ended;
     return f;
   };
-  ClutchModelParams slow;
-  slow.k1_fill *= 0.5;
-  slow.k2_fill *= 0.5;
+  const ClutchModelParams slow = model_scaled(0.5);
   ShaperParams p;
   p.first_boost_cap_s = 0.115;
   p.approach_pa = 200e3;
   p.approach_fill_s = 0.010;
+  p.stroke_max_s = 0;  // the stroke stage waits for t23 (the overdue fill is the next test's)
   const Fill first = fill(slow, Theta1{}, p);
   EXPECT_NEAR(first.boost_end_s, 0.115, 0.0021);
   EXPECT_GE(first.stroke_min_pa, 200e3);  // the approach, not the ~100 kPa stroke pressure
   EXPECT_NEAR(first.filled_s - first.boost_end_s, 0.010, 0.0021);  // and its fill ends by the clock
+  EXPECT_FALSE(first.model_ended);
   Theta1 learned;
   learned.boost_cap_s = 0.110;
   const Fill later = fill(slow, learned, p);
@@ -102,13 +148,57 @@ TEST(Shaper, TheFirstFillTimeCapsAnUnprovenModelsBoostAndTheApproachFollows) {
   EXPECT_LT(later.stroke_min_pa, 150e3);
   EXPECT_LT(later.filled_s, 0);  // waits for t23 (none in these 200 ms)
   // A fast model ends the boost itself, before the first fill time: no approach.
-  ClutchModelParams fast;
-  fast.k1_fill *= 2;
-  fast.k2_fill *= 2;
+  const ClutchModelParams fast = model_scaled(2.0);
   const Fill quick = fill(fast, Theta1{}, p);
   EXPECT_LT(quick.boost_end_s, 0.100);
   EXPECT_LT(quick.stroke_min_pa, 150e3);
+  EXPECT_TRUE(quick.model_ended);
   // Off (0): the slow model boosts on past the first fill time.
   p.first_boost_cap_s = 0;
   EXPECT_GT(fill(slow, Theta1{}, p).boost_end_s, 0.120);
+}
+
+// A stroke stage that waits past stroke_max_s for torque capacity (neither the detected nor
+// the modelled t23: the piston left at the stroke pressure on the isolation spring) is
+// overdue: the approach pressure follows, and the fill ends by the clock after it.
+TEST(Shaper, AnOverdueStrokeStageTakesTheApproachAndEndsByTheClock) {
+  const ClutchModelParams slow = model_scaled(0.5);
+  ShaperParams p;
+  p.approach_pa = 200e3;
+  p.approach_fill_s = 0.010;
+  p.stroke_max_s = 0.025;
+  Theta1 learned;
+  learned.boost_cap_s = 0.110;  // ends the boost of this slow model, whose t23 then never comes
+  ShaperState s = shaper_start(0);
+  EstimatorState e = initial_estimator_state(slow, 0);
+  const double dt = 0.002;
+  double overdue_s = -1, filled_s = -1, cmd_before_pa = 0, cmd_after_pa = 1e9;
+  for (int k = 0; k < 150 && s.stage != ShaperStage::kDone; ++k) {
+    const double t = k * dt;
+    const bool was_overdue = s.overdue;
+    const double cmd = shaper_command(s, e, slow, false, t, dt, learned, p);
+    if (s.stage == ShaperStage::kStroke && !s.overdue) cmd_before_pa = std::max(cmd_before_pa, cmd);
+    if (s.overdue && !was_overdue) overdue_s = t;
+    if (s.overdue) cmd_after_pa = std::min(cmd_after_pa, cmd);
+    if (s.stage == ShaperStage::kDone) filled_s = t;
+    e = estimator_step(e, cmd, 80, dt, slow);
+  }
+  ASSERT_GE(s.boost_end_s, 0);
+  EXPECT_LT(e.t23_s, 0);  // the model's t23 did not end it
+  EXPECT_FALSE(s.model_ended);
+  EXPECT_TRUE(s.overdue);
+  EXPECT_NEAR(overdue_s - s.boost_end_s, 0.025, 0.0021);
+  EXPECT_LT(cmd_before_pa, 150e3);   // the stroke pressure until then
+  EXPECT_GE(cmd_after_pa, 200e3);    // the approach after
+  EXPECT_NEAR(filled_s - overdue_s, 0.010, 0.0021);
+  // Off (0): it waits on.
+  p.stroke_max_s = 0;
+  ShaperState w = shaper_start(0);
+  EstimatorState ew = initial_estimator_state(slow, 0);
+  for (int k = 0; k < 150; ++k) {
+    const double cmd = shaper_command(w, ew, slow, false, k * dt, dt, learned, p);
+    ew = estimator_step(ew, cmd, 80, dt, slow);
+  }
+  EXPECT_EQ(w.stage, ShaperStage::kStroke);
+  EXPECT_FALSE(w.overdue);
 }

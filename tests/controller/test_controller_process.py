@@ -131,6 +131,8 @@ def test_controller_config_takes_units(tmp_path):
     ("[loops]\nofg_margin = 0.95\n", "loops.ofg_margin must be at least 1"),
     ("[loops]\nregion3_drive = \"5 ms\"\n", "'ms' is a time (s), but loops.region3_drive is a pressure (Pa)"),
     ("[shaper]\nboost_max = \"20 psi\"\n", "'psi' is a pressure (Pa), but shaper.boost_max is a time (s)"),
+    ("[shaper]\nstroke_max = \"-25 ms\"\n", "shaper.stroke_max must be a non-negative finite value"),
+    ("[shaper]\nboost_cap_crawl = \"20 kPa\"\n", "'kPa' is a pressure (Pa), but shaper.boost_cap_crawl is a time (s)"),
     ("[loops]\nofg_floor = \"5 psi\"\n", "'psi' is a pressure (Pa), but loops.ofg_floor is a torque"),
     ("[detector]\nonset_shape_ramp = \"0 ms\"\n", "detector.onset_shape_ramp must be positive while detector.onset_shape_tc is"),
     ("[adapter]\njacobian = \"newton\"\n", 'adapter.jacobian must be "kalman", "rls" or "lms"'),

@@ -6,9 +6,9 @@
 //   upper limit: t23 detected from torque, or the model's t23 reached, or
 //   (beyond the thesis) the boost cap: learned from the detected contacts, or before any,
 //   the calibrated first fill time (ShaperParams::first_boost_cap_s).
-// Stroke: P_s + s2 (t - t_boost_end) until torque capacity (t23 or model t23); after a
-// boost the first fill time ended, at least the approach pressure, and for at most the
-// approach's fill time.
+// Stroke: P_s + s2 (t - t_boost_end) until torque capacity (t23 or model t23), for at most
+// stroke_max_s; after a boost the first fill time ended, at least the approach pressure,
+// and for at most the approach's fill time.
 // Stroke-pressure learning (3.4.2): P_s is commanded deliberately low; when the model's
 // piston reverses (under-stroke), P_s is raised within the shift until it moves forward
 // again; the converged values of several shifts are averaged into the learned P_s.
@@ -81,15 +81,18 @@ struct ShaperParams {
   // model may be far off, and a slow one keeps the boost on past the contact until the
   // contact is detected (~25 ms later, sensor-limited), driving the piston into the plates at
   // boost pressure: campaign first-shift dips of 72-96 N m against the baseline's worst
-  // 46-56. 115 ms is the nominal plant's contact under this boost less ~8 ms (the
-  // earliest of the nine plants, x_max -10 %, is at 112). approach_pa is just above the
+  // 46-56. 110 ms is just before the earliest contact under this boost of the plant
+  // family (x_max -10 %, at 112 ms; nominal 123): at 115 a slow model still over-boosted
+  // x_max -10 %'s first shift by ~3 ms (first-shift p90 60.5 N m, 50.0 at 110; full
+  // campaigns, controller/README.md, session 11). approach_pa is just above the
   // pressure at the plates (~190 kPa here), so the piston closes the gap and crosses Region
   // 3 at a moderate push but cannot be driven hard into the plates before the contact is
   // declared; the stroke pressure instead (~100 kPa) crawls, and the onset test reads such a
-  // creep 15-170 ms late. Measured (controller/README.md, session 10): cap 110 / 112 / 115
-  // ms with 200 kPa, 110 with 215 kPa; 115 / 200 kept every plant's convergence. 0: off;
+  // creep 15-170 ms late. Measured (controller/README.md, sessions 10-11): cap 110 / 112 /
+  // 115 ms with 200 kPa, 110 with 215 kPa; with the approach's fill clock-ended, 110 / 200
+  // kept every plant's convergence (224/225, 225/225 against the truth). 0: off;
   // learn_boost_cap false turns both caps off (the first fill time is the cap's start).
-  double first_boost_cap_s = 0.115;
+  double first_boost_cap_s = 0.110;
   double approach_pa = 200e3;
   // The approach's fill ends by the clock this long after the boost (or at the detected or
   // modelled t23 if sooner), as the calibrated baseline's does (thesis 2.2.2 / 3.2): the
@@ -99,9 +102,32 @@ struct ShaperParams {
   // contact and its law takes the piston on (traced, nominal, K1 = K2 = 0.5 x: 57.7 ->
   // 47.6 N m; 10 / 15 / 20 ms: 47.6 / 48.6 / 50.0). 0: wait for t23.
   double approach_fill_s = 0.010;
+  // The adaptive stroke stage's longest wait for torque capacity (the detected or the
+  // modelled t23) after the boost; past it the fill ends by the clock, as the baseline's
+  // calibrated fill time does. Why: a
+  // model-ended boost 10-20 ms short of the contact leaves the piston at the stroke
+  // pressure, just onto the isolation spring (~6 N m), where neither the model's t23 nor
+  // the onset test comes (traced, nominal, shift 23 of a calibrated start: contact at
+  // 0.124 s, t23 declared at 0.186, Region 3 crawled to t34 at 0.307, shift 0.596 s; 0.3 %
+  // of the campaign's shifts were read 90-300 ms late so). A learned fill waits 4 ms for
+  // its declared contact at the median, 20 ms at p99. Past it the approach follows (at
+  // least approach_pa for approach_fill_s, then the torque phase, its law's floor the
+  // approach's pressure), as on a first fill, whose contacts read well. 0: wait for t23.
+  double stroke_max_s = 0.025;
   bool learn_boost_cap = true;
   int boost_cap_shifts = 3;
   double boost_cap_lead_s = -0.002;
+  // A shift whose model ended the boost more than this before the declared contact teaches
+  // the cap nothing: its piston crawled to the contact at the stroke pressure, which says
+  // only that the boost would have reached it sooner, by an unknown amount. Such a contact
+  // is the first shift of a fast model (boost ended at 84-104 ms, contact declared 23-100
+  // ms later, campaign p5 / median), and as the second shift's cap it was 29 ms late at the
+  // median, while the adapter's first step had often made the model slow: 41 of 108 such
+  // second shifts over-boosted by more than 3 ms. A learned boost ends 4 ms before its
+  // declared contact at the median, 20 ms at p99. Without a sample the next shift keeps
+  // the previous cap (or the first fill time). Shifts the cap (not the model) ended always
+  // teach, so a cap that came too early can grow back. 0: every shift teaches.
+  double boost_cap_crawl_s = 0.020;
 };
 
 enum class ShaperStage { kBoost, kStroke, kDone };
@@ -110,6 +136,9 @@ struct ShaperState {
   ShaperStage stage = ShaperStage::kBoost;
   double start_s = 0, boost_end_s = -1;
   bool approach = false;           // the first shift's cap ended the boost: approach_pa follows
+  bool model_ended = false;        // the lower limit (the model's piston near x_free) ended the boost
+  bool overdue = false;            // stroke_max_s passed without torque capacity: the approach followed
+  double approach_start_s = -1;    // where the approach began (the boost's end, or overdue)
   double p_s_cmd_pa = 0;           // stroke pressure commanded in this shift
   bool reversed_seen = false;
   double converged_p_s_pa = -1;    // this shift's converged stroke pressure (learning)
@@ -133,8 +162,11 @@ Theta1 follow_theta0(const Theta1& th, std::vector<double>& samples, const Clutc
 // After a shift: fold its converged value into theta1.P_s (average of recent shifts).
 Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, const ShaperState& s, const ShaperParams& p);
 // The boost cap after a shift whose contact was detected at t23_s (s from the fill start;
-// < 0: not detected, nothing learned): the median of the last boost_cap_shifts such
-// times, less the lead. `samples` is the history (kept by the caller, stored).
-Theta1 learn_boost_cap(const Theta1& th, std::vector<double>& samples, double t23_s, const ShaperParams& p);
+// < 0: not detected, nothing learned) with the fill `s`: the median of the last
+// boost_cap_shifts such times, less the lead; nothing learned from a model-ended boost
+// followed by a crawl (boost_cap_crawl_s). `samples` is the history (kept by the caller,
+// stored).
+Theta1 learn_boost_cap(const Theta1& th, std::vector<double>& samples, const ShaperState& s, double t23_s,
+                       const ShaperParams& p);
 
 }  // namespace clutch_hil::controller

@@ -88,6 +88,7 @@ struct ShiftSummary {
   double t23_hat_s = -1, t34_hat_s = -1, t23_s = -1, t34_s = -1;  // model and detected, from start
   double t23_declared_s = -1;           // t23 as declared in the loop (t23_s: refined after it)
   double boost_time_s = 0, stroke_pressure_pa = 0, converged_p_s_pa = -1;
+  bool fill_overdue = false;            // the stroke stage outwaited stroke_max_s (shaper.hpp)
   double shift_time_s = -1, fill_delay_s = -1;
   double torque_dip_nm = 0, torque_peak_nm = 0, turbine_flare_radps = 0, clutch_energy_j = 0;
   // The Region-3 drive's floor was on in this shift (closed_loop.hpp), at this margin.
