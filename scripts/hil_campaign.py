@@ -41,6 +41,7 @@ DEFAULT_PLANTS = ["plant_rt/config/nominal.toml"] + [
     for s in ("plus", "minus")
 ]
 HARSH_MARGIN = 0.10  # a dip this fraction beyond the baseline's worst counts as rougher than the baseline
+LATE_T23_S = 0.030   # a t23 read this far off the truth is a missed contact, not scatter (~10 x the p50)
 # dip, peak and energy are judged on the plant's truth (true_*); the controller's own figures
 # (from the torque observer and its torque estimate) are kept beside them.
 QUALITY = ["shift_time_s", "fill_delay_s", "true_torque_dip_nm", "true_torque_peak_nm", "turbine_flare_radps",
@@ -171,6 +172,10 @@ def summarise(results: list[dict]) -> dict:
         f0_err = [abs(r["shifts"][-1]["f0_n"] - r["plant_f0_n"]) / r["plant_f0_n"] for r in ad if r["shifts"]]
         det23 = [abs(s["det_err_t23_s"]) for r in ad for s in r["shifts"] if s["det_err_t23_s"] is not None]
         det34 = [abs(s["det_err_t34_s"]) for r in ad for s in r["shifts"] if s["det_err_t34_s"] is not None]
+        # Fills the stroke stage's bound ended with the approach (shaper.hpp, stroke_max_s);
+        # None where the runs predate the record.
+        recorded_overdue = any("fill_overdue" in s for r in ad for s in r["shifts"])
+        overdue = sum(bool(s.get("fill_overdue")) for r in ad for s in r["shifts"]) if recorded_overdue else None
 
         def chosen(r, which, q):
             shifts = [s for s in r["shifts"] if not s["aborted"] and s.get(q) is not None]
@@ -219,7 +224,9 @@ def summarise(results: list[dict]) -> dict:
             "converged_flow_spread": (max(flow) / min(flow) - 1) if len(flow) > 1 else None,
             "detection_abs_error_s": {
                 "t23_p50": median(det23), "t23_p95": sorted(det23)[int(0.95 * len(det23))] if det23 else None,
-                "t34_p50": median(det34), "t34_p95": sorted(det34)[int(0.95 * len(det34))] if det34 else None},
+                "t34_p50": median(det34), "t34_p95": sorted(det34)[int(0.95 * len(det34))] if det34 else None,
+                "t23_late_shifts": sum(1 for e in det23 if e > LATE_T23_S), "shifts": len(det23)},
+            "fills_overdue": overdue,
             # The baseline does not learn: every one of its shifts is a sample of it (one
             # shift's dip alone scatters by +-10 N m: the max over the noisy observer).
             "quality": {"baseline": quality(p["baseline"], "all"), "adaptive_first": quality(ad, "first"),
@@ -305,11 +312,18 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settin
             c = sum(p["converged"] for p in group)
             lines.append(f"\n{label}: {c}/{runs} converged ({100.0 * c / runs:.0f} %; thesis {100 * THESIS[label]:.0f} %)")
     lines += ["", "## Detection against the plant's truth", "",
-              "| plant | t23 p50 | t23 p95 | t34 p50 | t34 p95 |", "|---|---|---|---|---|"]
+              f"'t23 late' counts the adaptive shifts whose t23 was read more than {1e3 * LATE_T23_S:.0f} ms off the "
+              "truth (a missed contact); 'fills overdue' those whose stroke stage outwaited its bound and took the "
+              "approach.", "",
+              "| plant | t23 p50 | t23 p95 | t34 p50 | t34 p95 | t23 late | fills overdue |",
+              "|---|---|---|---|---|---|---|"]
     for name, p in summary.items():
         d = p["detection_abs_error_s"]
+        late = f"{d['t23_late_shifts']} of {d['shifts']}" if "t23_late_shifts" in d else "-"
+        overdue = p.get("fills_overdue")
         lines.append(f"| {name} | {fmt(d['t23_p50'], 1e3)} ms | {fmt(d['t23_p95'], 1e3)} ms | "
-                     f"{fmt(d['t34_p50'], 1e3)} ms | {fmt(d['t34_p95'], 1e3)} ms |")
+                     f"{fmt(d['t34_p50'], 1e3)} ms | {fmt(d['t34_p95'], 1e3)} ms | {late} | "
+                     f"{'-' if overdue is None else overdue} |")
     lines += ["", f"## Shift quality: calibrated baseline (all its shifts), first adaptive shift and last {LEARNED_SHIFTS} "
               "adaptive shifts (medians over runs)", "",
               "Dip, peak and energy are the plant's truth (output-shaft torque, on-coming clutch); "

@@ -49,6 +49,7 @@ def test_campaign_writes_runs_summary_and_report(tmp_path):
             # The Region-3 drive's margin on the shifts it drove (null on the others, and on
             # every baseline shift), within the configured 100 kPa.
             assert sh["region3_drive_pa"] is None or 0 < sh["region3_drive_pa"] <= 100e3
+            assert isinstance(sh["fill_overdue"], bool)
         if json.loads(r.read_text())["strategy"] == "baseline":
             assert all(sh["region3_drive_pa"] is None for sh in json.loads(r.read_text())["shifts"])
     d = s["plants"]["nominal"]["learned_minus_baseline"]["true_torque_dip_nm"]
@@ -57,6 +58,10 @@ def test_campaign_writes_runs_summary_and_report(tmp_path):
     assert "thesis 56 %" in report and "thesis 57 %" in report
     assert "After learning minus the baseline" in report
     assert "| boost end ms | Region-3 drive kPa |" in report
+    assert "| t23 late | fills overdue |" in report
+    n = s["plants"]["nominal"]
+    assert n["detection_abs_error_s"]["t23_late_shifts"] <= n["detection_abs_error_s"]["shifts"] <= 4
+    assert 0 <= n["fills_overdue"] <= 4
     assert s["plants"]["nominal"]["quality"]["baseline"]["region3_driven_share"] == 0
 
 
