@@ -191,6 +191,19 @@ TEST(Shaper, AnOverdueStrokeStageTakesTheApproachAndEndsByTheClock) {
   EXPECT_LT(cmd_before_pa, 150e3);   // the stroke pressure until then
   EXPECT_GE(cmd_after_pa, 200e3);    // the approach after
   EXPECT_NEAR(filled_s - overdue_s, 0.010, 0.0021);
+  // Without an approach pressure the overdue fill ends by the clock at once.
+  ShaperParams no_approach = p;
+  no_approach.approach_pa = 0;
+  ShaperState a = shaper_start(0);
+  EstimatorState ea = initial_estimator_state(slow, 0);
+  double ended_s = -1;
+  for (int k = 0; k < 150 && a.stage != ShaperStage::kDone; ++k) {
+    const double cmd = shaper_command(a, ea, slow, false, k * dt, dt, learned, no_approach);
+    if (a.stage == ShaperStage::kDone) ended_s = k * dt;
+    ea = estimator_step(ea, cmd, 80, dt, slow);
+  }
+  EXPECT_TRUE(a.overdue);
+  EXPECT_NEAR(ended_s - a.boost_end_s, 0.025, 0.0021);
   // Off (0): it waits on.
   p.stroke_max_s = 0;
   ShaperState w = shaper_start(0);
