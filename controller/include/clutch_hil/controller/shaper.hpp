@@ -103,16 +103,16 @@ struct ShaperParams {
   // 47.6 N m; 10 / 15 / 20 ms: 47.6 / 48.6 / 50.0). 0: wait for t23.
   double approach_fill_s = 0.010;
   // The adaptive stroke stage's longest wait for torque capacity (the detected or the
-  // modelled t23) after the boost; past it the fill ends by the clock, as the baseline's
-  // calibrated fill time does. Why: a
-  // model-ended boost 10-20 ms short of the contact leaves the piston at the stroke
-  // pressure, just onto the isolation spring (~6 N m), where neither the model's t23 nor
-  // the onset test comes (traced, nominal, shift 23 of a calibrated start: contact at
-  // 0.124 s, t23 declared at 0.186, Region 3 crawled to t34 at 0.307, shift 0.596 s; 0.3 %
-  // of the campaign's shifts were read 90-300 ms late so). A learned fill waits 4 ms for
-  // its declared contact at the median, 20 ms at p99. Past it the approach follows (at
-  // least approach_pa for approach_fill_s, then the torque phase, its law's floor the
-  // approach's pressure), as on a first fill, whose contacts read well. 0: wait for t23.
+  // modelled t23) after the boost; past it the approach follows, as on a first fill (at
+  // least approach_pa for approach_fill_s, then the torque phase with that floor under its
+  // law), whose contacts read well. Why: a model-ended boost 10-20 ms short of the contact
+  // leaves the piston at the stroke pressure, just onto the isolation spring (~6 N m),
+  // where neither the model's t23 nor the onset test comes (traced, nominal, shift 23 of a
+  // calibrated start: contact at 0.124 s, t23 declared at 0.186, Region 3 crawled to t34 at
+  // 0.307, shift 0.596 s; 0.3 % of the campaign's shifts were read 90-300 ms late so, 4 of
+  // 6750 with the bound). A learned fill waits 4 ms for its declared contact at the
+  // median, 20 ms at p99. Without an approach pressure the fill ends by the clock there.
+  // 0: wait for t23.
   double stroke_max_s = 0.025;
   bool learn_boost_cap = true;
   int boost_cap_shifts = 3;
@@ -135,7 +135,7 @@ enum class ShaperStage { kBoost, kStroke, kDone };
 struct ShaperState {
   ShaperStage stage = ShaperStage::kBoost;
   double start_s = 0, boost_end_s = -1;
-  bool approach = false;           // the first shift's cap ended the boost: approach_pa follows
+  bool approach = false;           // the first fill time ended the boost, or the stroke stage was overdue
   bool model_ended = false;        // the lower limit (the model's piston near x_free) ended the boost
   bool overdue = false;            // stroke_max_s passed without torque capacity: the approach followed
   double approach_start_s = -1;    // where the approach began (the boost's end, or overdue)
