@@ -225,7 +225,7 @@ def summarise(results: list[dict]) -> dict:
             "detection_abs_error_s": {
                 "t23_p50": median(det23), "t23_p95": sorted(det23)[int(0.95 * len(det23))] if det23 else None,
                 "t34_p50": median(det34), "t34_p95": sorted(det34)[int(0.95 * len(det34))] if det34 else None,
-                "t23_late_shifts": sum(1 for e in det23 if e > LATE_T23_S), "shifts": len(det23)},
+                "t23_late_shifts": sum(1 for e in det23 if e > LATE_T23_S), "t23_shifts": len(det23)},
             "fills_overdue": overdue,
             # The baseline does not learn: every one of its shifts is a sample of it (one
             # shift's dip alone scatters by +-10 N m: the max over the noisy observer).
@@ -319,7 +319,7 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settin
               "|---|---|---|---|---|---|---|"]
     for name, p in summary.items():
         d = p["detection_abs_error_s"]
-        late = f"{d['t23_late_shifts']} of {d['shifts']}" if "t23_late_shifts" in d else "-"
+        late = f"{d['t23_late_shifts']} of {d['t23_shifts']}" if "t23_late_shifts" in d else "-"
         overdue = p.get("fills_overdue")
         lines.append(f"| {name} | {fmt(d['t23_p50'], 1e3)} ms | {fmt(d['t23_p95'], 1e3)} ms | "
                      f"{fmt(d['t34_p50'], 1e3)} ms | {fmt(d['t34_p95'], 1e3)} ms | {late} | "

@@ -60,7 +60,7 @@ def test_campaign_writes_runs_summary_and_report(tmp_path):
     assert "| boost end ms | Region-3 drive kPa |" in report
     assert "| t23 late | fills overdue |" in report
     n = s["plants"]["nominal"]
-    assert n["detection_abs_error_s"]["t23_late_shifts"] <= n["detection_abs_error_s"]["shifts"] <= 4
+    assert n["detection_abs_error_s"]["t23_late_shifts"] <= n["detection_abs_error_s"]["t23_shifts"] <= 4
     assert 0 <= n["fills_overdue"] <= 4
     assert s["plants"]["nominal"]["quality"]["baseline"]["region3_driven_share"] == 0
 

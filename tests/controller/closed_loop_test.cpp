@@ -15,7 +15,7 @@ using namespace clutch_hil;
 namespace {
 
 // The sample quantile f of v (nearest rank), -1 for none.
-double q(std::vector<double> v, double f) {
+double quantile(std::vector<double> v, double f) {
   std::sort(v.begin(), v.end());
   return v.empty() ? -1.0 : v[std::min(v.size() - 1, static_cast<size_t>(f * static_cast<double>(v.size())))];
 }
@@ -310,12 +310,12 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
     ASSERT_GE(e23.size(), 5u) << pl.name;
     ASSERT_GE(e34.size(), 5u) << pl.name;
     std::printf("%-10s %+7.1f ms %6.1f ms %6.1f ms %6.1f ms %6.1f ms\n", pl.name, 1e3 * mean23 / static_cast<double>(e23.size()),
-                1e3 * q(e23, 0.5), 1e3 * q(e23, 0.95), 1e3 * q(e34, 0.5), 1e3 * q(e34, 0.95));
+                1e3 * quantile(e23, 0.5), 1e3 * quantile(e23, 0.95), 1e3 * quantile(e34, 0.5), 1e3 * quantile(e34, 0.95));
     all23.insert(all23.end(), e23.begin(), e23.end());
     all34.insert(all34.end(), e34.begin(), e34.end());
   }
   std::printf("all plants: t23 |error| p50 %.1f ms p95 %.1f ms; t34 p50 %.1f ms p95 %.1f ms (target p95 4 ms)\n",
-              1e3 * q(all23, 0.5), 1e3 * q(all23, 0.95), 1e3 * q(all34, 0.5), 1e3 * q(all34, 0.95));
+              1e3 * quantile(all23, 0.5), 1e3 * quantile(all23, 0.95), 1e3 * quantile(all34, 0.5), 1e3 * quantile(all34, 0.95));
   // The bound. Mean b g(t - tau) in white innovations: d/dtau = -b f (a ramp's onset
   // moved is a step), d/db = g, so the Fisher matrix of (tau, b) is
   // [[b^2 I_ff, -b I_fg], [-b I_fg, I_gg]] and var(tau) >= I_gg / (b^2 (I_ff I_gg - I_fg^2)).
@@ -338,12 +338,12 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
   ASSERT_GT(bound_free.size(), 40u);
   std::printf("what the sensors allow: true onset slopes p50 %.0f N m/s; Cramer-Rao bound on the onset from the 50 ms "
               "after it: sigma p50 %.1f ms (slope unknown), %.1f ms (slope known), %zu shifts\n",
-              q(slopes, 0.5), 1e3 * q(bound_free, 0.5), 1e3 * q(bound_known, 0.5), bound_free.size());
-  EXPECT_LT(q(all23, 0.5), 0.008);
-  EXPECT_LT(q(all23, 0.95), 0.030);
+              quantile(slopes, 0.5), 1e3 * quantile(bound_free, 0.5), 1e3 * quantile(bound_known, 0.5), bound_free.size());
+  EXPECT_LT(quantile(all23, 0.5), 0.008);
+  EXPECT_LT(quantile(all23, 0.95), 0.030);
   // t34 from the off-going clutch's breakaway: within the two control periods.
-  EXPECT_LT(q(all34, 0.5), 0.003);
-  EXPECT_LT(q(all34, 0.95), 0.004);
+  EXPECT_LT(quantile(all34, 0.5), 0.003);
+  EXPECT_LT(quantile(all34, 0.95), 0.004);
 }
 
 // The torque phase's calibration trade (closed_loop.hpp, torque_phase_s): a 30 ms ramp
@@ -379,7 +379,7 @@ TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord
       t23_abs_err_s.push_back(std::abs(s.det_err_t23_s));
     }
     EXPECT_GE(dip_nm.size(), 15u);
-    const Figures f{q(dip_nm, 0.5), q(shift_s, 0.5), q(t23_abs_err_s, 0.5)};
+    const Figures f{quantile(dip_nm, 0.5), quantile(shift_s, 0.5), quantile(t23_abs_err_s, 0.5)};
     std::printf("ramp %.0f ms, law held %.0f ms: median dip %.1f N m, shift %.3f s, |t23 error| %.1f ms (%zu shifts)\n",
                 ramp_s * 1e3, law_min_s * 1e3, f.dip_nm, f.shift_s, f.t23_abs_err_s * 1e3, dip_nm.size());
     return f;
