@@ -17,7 +17,8 @@ independent job whose JSON result depends on nothing else (see README).
 
 Writes into a new run folder: runs/<n>.json (each run's full result), summary.json
 (machine-readable, per plant: runs, converged, shifts to converge median/max, F0 error,
-converged K1/K2 and fill-flow spread) and report.md (convergence against the thesis's 56 % / 57 %,
+converged K1/K2 and fill-flow spread, settled K1/K2 across runs against one run's wander) and
+report.md (convergence against the thesis's 56 % / 57 %,
 parameter spread, F0 error, detection errors, quality against the baseline).
 """
 from __future__ import annotations
@@ -139,6 +140,14 @@ def median(v):
     return statistics.median(v) if v else None
 
 
+def quartile_ratio(v: list[float]) -> float | None:
+    """Q3 / Q1 - 1: the spread of the middle half, which one outlying run does not decide."""
+    if len(v) < 2:
+        return None
+    q1, _, q3 = statistics.quantiles(v, n=4, method="inclusive")
+    return q3 / q1 - 1
+
+
 def difference(a: list[float], b: list[float]) -> dict | None:
     """Mean of a minus mean of b and its standard error (Welch), shifts taken as independent
     samples: what says whether 'better' is more than the shift-to-shift scatter."""
@@ -169,6 +178,14 @@ def summarise(results: list[dict]) -> dict:
         # drop (K1 dP + K2 sqrt(dP)). K1 and K2 trade along a weak direction; on the nominal
         # model it is the one that leaves the flow at ~200 kPa unchanged.
         flow = [a * FLOW_DP_PA + b * FLOW_DP_PA ** 0.5 for a, b in zip(k1, k2)]
+        # The last shift's K1/K2 is one noisy sample of where a run settled: the adapter keeps
+        # stepping on each window's errors, so a run wanders around its value, and max / min
+        # over 25 runs takes whichever two happened to be at the ends of their wander. What a
+        # run settled on is its median over the learned shifts; the runs are then compared by
+        # their interquartile ratio, against the wander of one run over the same shifts.
+        settled = [r["shifts"][-LEARNED_SHIFTS:] for r in conv]
+        settled_k = {k: [median([s[k] for s in sh]) for sh in settled] for k in ("k1", "k2")}
+        wander = {k: [max(s[k] for s in sh) / min(s[k] for s in sh) - 1 for sh in settled] for k in ("k1", "k2")}
         f0_err = [abs(r["shifts"][-1]["f0_n"] - r["plant_f0_n"]) / r["plant_f0_n"] for r in ad if r["shifts"]]
         det23 = [abs(s["det_err_t23_s"]) for r in ad for s in r["shifts"] if s["det_err_t23_s"] is not None]
         det34 = [abs(s["det_err_t34_s"]) for r in ad for s in r["shifts"] if s["det_err_t34_s"] is not None]
@@ -222,6 +239,8 @@ def summarise(results: list[dict]) -> dict:
             "converged_k1_spread": (max(k1) / min(k1) - 1) if len(k1) > 1 else None,
             "converged_k2_spread": (max(k2) / min(k2) - 1) if len(k2) > 1 else None,
             "converged_flow_spread": (max(flow) / min(flow) - 1) if len(flow) > 1 else None,
+            "settled": {k: {"across_runs_iqr": quartile_ratio(settled_k[k]), "in_a_run_median": median(wander[k])}
+                        for k in ("k1", "k2")},
             "detection_abs_error_s": {
                 "t23_p50": median(det23), "t23_p95": sorted(det23)[int(0.95 * len(det23))] if det23 else None,
                 "t34_p50": median(det34), "t34_p95": sorted(det34)[int(0.95 * len(det34))] if det34 else None,
@@ -311,6 +330,17 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settin
         if runs:
             c = sum(p["converged"] for p in group)
             lines.append(f"\n{label}: {c}/{runs} converged ({100.0 * c / runs:.0f} %; thesis {100 * THESIS[label]:.0f} %)")
+    lines += ["", "## K1 and K2 across initial conditions", "",
+              f"A converged run's settled K1 / K2 is its median over its last {LEARNED_SHIFTS} shifts. 'Across runs' "
+              "is Q3 / Q1 - 1 of the settled values over the converged runs; 'in a run' the median over runs of one "
+              "run's own max / min - 1 over those shifts (the adapter's wander about where it settled), the scale "
+              "the runs' differences compare with.", "",
+              "| plant | K1 across runs | K1 in a run | K2 across runs | K2 in a run |", "|---|---|---|---|---|"]
+    for name, p in summary.items():
+        st = p.get("settled")
+        if st:
+            lines.append(f"| {name} | {fmt(st['k1']['across_runs_iqr'], 100)} % | {fmt(st['k1']['in_a_run_median'], 100)} % | "
+                         f"{fmt(st['k2']['across_runs_iqr'], 100)} % | {fmt(st['k2']['in_a_run_median'], 100)} % |")
     lines += ["", "## Detection against the plant's truth", "",
               f"'t23 late' counts the adaptive shifts whose t23 was read more than {1e3 * LATE_T23_S:.0f} ms off the "
               "truth (a missed contact); 'fills overdue' those whose stroke stage outwaited its bound and took the "

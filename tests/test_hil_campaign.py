@@ -59,7 +59,9 @@ def test_campaign_writes_runs_summary_and_report(tmp_path):
     assert "After learning minus the baseline" in report
     assert "| boost end ms | Region-3 drive kPa |" in report
     assert "| t23 late | fills overdue |" in report
+    assert "| plant | K1 across runs | K1 in a run | K2 across runs | K2 in a run |" in report
     n = s["plants"]["nominal"]
+    assert n["settled"]["k1"]["across_runs_iqr"] is None  # one run: no quartiles
     assert n["detection_abs_error_s"]["t23_late_shifts"] <= n["detection_abs_error_s"]["t23_shifts"] <= 4
     assert 0 <= n["fills_overdue"] <= 4
     assert s["plants"]["nominal"]["quality"]["baseline"]["region3_driven_share"] == 0
@@ -137,12 +139,13 @@ def test_campaign_run_refuses_a_bad_controller_config_naming_the_line(tmp_path):
     assert r.returncode != 0 and "--ofg-margin" in r.stderr and "not in range" in r.stderr, r.stderr
 
 
-def synthetic_run(strategy, dips, over_boost_s=None):
+def synthetic_run(strategy, dips, over_boost_s=None, k1=None):
     over_boost_s = over_boost_s or [-0.004] * len(dips)
-    shifts = [{"aborted": False, "k1": 1.76e-10, "k2": 1.01e-7, "f0_n": 920.0, "det_err_t23_s": 0.001,
+    k1 = k1 or [1.76e-10] * len(dips)
+    shifts = [{"aborted": False, "k1": k, "k2": 1.01e-7, "f0_n": 920.0, "det_err_t23_s": 0.001,
                "det_err_t34_s": 0.001, "shift_time_s": 0.5, "fill_delay_s": 0.12, "true_torque_dip_nm": d,
                "true_torque_peak_nm": 140.0, "turbine_flare_radps": 4.0, "true_clutch_energy_j": 1700.0,
-               "torque_dip_nm": d, "over_boost_s": ob} for d, ob in zip(dips, over_boost_s)]
+               "torque_dip_nm": d, "over_boost_s": ob} for d, ob, k in zip(dips, over_boost_s, k1)]
     return {"plant": "plant_rt/config/nominal.toml", "strategy": strategy, "converged": True, "converged_truth": True,
             "shifts_to_converge": 3, "plant_f0_n": 920.0, "rejected_frames": 0, "shifts": shifts}
 
@@ -164,3 +167,24 @@ def test_the_dip_tail_counts_shifts_clearly_rougher_than_the_baseline_worst():
     q = h.summarise(results)["nominal"]["quality"]
     assert abs(q["adaptive_first"]["over_boost_s"] - (0.025 - 0.004) / 2) < 1e-12
     assert "| boost end ms |" in report
+
+
+def test_settled_k_compares_the_runs_medians_by_quartiles_and_one_runs_wander():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import hil_campaign as h
+    dips = [40.0] * 4
+    results = [synthetic_run("baseline", dips),
+               # Settled (median) K1 1.0, 1.2, 1.5 (x 1e-10); the third run's last shift is an
+               # excursion to 3.0 that decides the last-shift spread, not the settled one.
+               synthetic_run("adaptive", dips, k1=[1.0e-10, 1.1e-10, 0.9e-10, 1.0e-10]),
+               synthetic_run("adaptive", dips, k1=[1.2e-10] * 4),
+               synthetic_run("adaptive", dips, k1=[1.5e-10, 1.5e-10, 1.5e-10, 3.0e-10])]
+    p = h.summarise(results)["nominal"]
+    assert abs(p["converged_k1_spread"] - 2.0) < 1e-9  # 3.0 / 1.0 - 1: the excursion
+    k1 = p["settled"]["k1"]
+    assert abs(k1["across_runs_iqr"] - (1.35 / 1.1 - 1)) < 1e-9  # inclusive quartiles of 1.0, 1.2, 1.5
+    # One run's own wander: 1.1 / 0.9 - 1, 0, 3.0 / 1.5 - 1; their median is the first.
+    assert abs(k1["in_a_run_median"] - (1.1 / 0.9 - 1)) < 1e-9
+    assert p["settled"]["k2"] == {"across_runs_iqr": 0.0, "in_a_run_median": 0.0}
+    report = h.report(h.summarise(results), [], 4, 1.0)
+    assert "| nominal | 22.7 % | 22.2 % | 0.0 % | 0.0 % |" in report
