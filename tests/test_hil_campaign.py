@@ -110,7 +110,7 @@ def run_one(*args):
 def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[loops]\ntorque_phase = "30 ms"\nofg_margin = 1.05\nregion3_drive = "50 kPa"\n'
-                   'region3_drive_step_down = "10 kPa"\n'
+                   'region3_drive_step_down = "10 kPa"\ntorque_pi_waits_for_contact = true\n'
                    '[adapter]\nwindow_shifts = 4\njacobian = "rls"\n[shaper]\nbaseline_fill = "170 ms"\n')
     r = run_one("--config", str(cfg), "--torque-phase", "0.045")
     assert r.returncode == 0, r.stderr
@@ -119,10 +119,11 @@ def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tm
     assert c["torque_phase_s"] == 0.045  # the command line's
     assert c["ofg_margin"] == 1.05 and c["adapter_window_shifts"] == 4 and c["adapter_jacobian"] == "rls"  # the file's
     assert c["baseline_fill_s"] == 0.17 and c["region3_drive_pa"] == 50e3 and c["region3_drive_step_down_pa"] == 10e3
+    assert c["torque_pi_waits_for_contact"] is True
     # Without a config, the controller's defaults.
     d = json.loads(run_one().stdout)["controller"]
     assert d["config"] is None and d["adapter_window_shifts"] == 8 and d["adapter_jacobian"] == "kalman"
-    assert d["baseline_fill_s"] == 0.16 and d["baseline_boost_s"] == 0.1
+    assert d["baseline_fill_s"] == 0.16 and d["baseline_boost_s"] == 0.1 and d["torque_pi_waits_for_contact"] is False
 
 
 def test_campaign_run_refuses_a_bad_controller_config_naming_the_line(tmp_path):

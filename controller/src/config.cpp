@@ -100,6 +100,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
                    : s == "detector" && k == "driveline_observer"  ? &p.use_driveline_observer
                    : s == "detector" && k == "t34_from_breakaway" ? &p.t34_from_breakaway
                    : s == "adapter" && k == "identify_f0"         ? &a.identify_f0
+                   : s == "loops" && k == "torque_pi_waits_for_contact" ? &p.loops.torque_pi_waits_for_contact
                                                                    : nullptr;
       if (flag) {
         if (!value.is_boolean()) throw std::runtime_error(fmt::format("{}:{}: {}.{} must be true or false", path, line, s, k));

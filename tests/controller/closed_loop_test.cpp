@@ -567,3 +567,62 @@ TEST(ClosedLoop, TheLearnedBoostCapEndsASlowModelsOverBoost) {
   EXPECT_LT(on.over_boost_s, 0.008);  // the cap sits 2 ms after the detected contact
   EXPECT_LT(on.dip_nm, off.dip_nm - 5.0);
 }
+
+// The torque law's PI waits for the detected contact (closed_loop.hpp,
+// torque_pi_waits_for_contact). On x_free -10 % the contact comes late: a slow initial
+// model's first fill ends by the approach's clock 20+ ms before it, and the calibrated
+// baseline's fill time before it too, so their torque phases ramp against a clutch that
+// carries nothing (the contact is declared ~30 ms after the phase began here). With the rule
+// the integral stays at zero until then and the command stays lower; the baseline's shifts
+// dip less.
+TEST(ClosedLoop, TheTorqueLoopsIntegralWaitsForTheDetectedContact) {
+  struct Figures {
+    int waiting_ticks = 0;            // torque phase, contact not yet declared
+    double max_abs_integral = 0;      // over those ticks
+    double max_cmd_waiting_pa = 0;    // the on-coming command's highest over those ticks
+    double baseline_dip_nm = 0;       // mean over the baseline's shifts
+  };
+  auto run = [](bool waits) {
+    Figures f;
+    {
+      harness::ClosedLoopConfig cfg;
+      cfg.plant.sequence.repetitions = 1;
+      cfg.plant.onc.x_free_m *= 0.9;
+      cfg.controller.loops.torque_pi_waits_for_contact = waits;
+      cfg.after_shift = learning_from(cfg, 0.5, 0.5);
+      cfg.on_tick = [&](const plant::PlantSim&, const controller::ControllerState& cs, const controller::ControllerInputs&) {
+        if (cs.phase == controller::Phase::kTorque && cs.detector.t23_s < 0) {
+          ++f.waiting_ticks;
+          f.max_abs_integral = std::max(f.max_abs_integral, std::abs(cs.torque_pi.integral));
+          f.max_cmd_waiting_pa = std::max(f.max_cmd_waiting_pa, cs.onc_cmd_pa);
+        }
+      };
+      const auto r = harness::run_closed_loop(cfg);
+      EXPECT_EQ(r.shifts.size(), 1u);
+      for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+    }
+    {
+      harness::ClosedLoopConfig cfg;
+      cfg.plant.sequence.repetitions = 8;
+      cfg.plant.onc.x_free_m *= 0.9;
+      cfg.controller.loops.torque_pi_waits_for_contact = waits;
+      cfg.controller.shaper.adaptive = false;
+      const auto r = harness::run_closed_loop(cfg);
+      EXPECT_EQ(r.shifts.size(), 8u);
+      for (const auto& s : r.shifts) {
+        EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+        f.baseline_dip_nm += s.truth_quality.torque_dip_nm / 8;
+      }
+    }
+    std::printf("torque PI waits for the contact %-3s: first fill %d ticks before the declared contact, |integral| up to "
+                "%.2f N m s, command up to %.0f kPa; baseline dip %.1f N m\n",
+                waits ? "on" : "off", f.waiting_ticks, f.max_abs_integral, f.max_cmd_waiting_pa / 1e3, f.baseline_dip_nm);
+    return f;
+  };
+  const Figures off = run(false), on = run(true);
+  EXPECT_GE(on.waiting_ticks, 5);  // the torque phase did begin before the contact
+  EXPECT_EQ(on.max_abs_integral, 0.0);
+  EXPECT_GT(off.max_abs_integral, 0.1);
+  EXPECT_LT(on.max_cmd_waiting_pa, off.max_cmd_waiting_pa - 10e3);
+  EXPECT_LT(on.baseline_dip_nm, off.baseline_dip_nm - 1.0);
+}

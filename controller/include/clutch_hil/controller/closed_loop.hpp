@@ -59,6 +59,17 @@ struct ClosedLoopParams {
   // 50 ms costs x_free -10 %'s convergence (above).
   double torque_phase_s = 0.04;
   double torque_law_min_s = 0.05;  // the on-coming clutch on the torque phase's law at least this long
+  // true: the torque law's PI keeps its integral at zero until the contact is detected.
+  // Before that its error is the ramp's target against a clutch that carries nothing (or
+  // only its first N m, under the noise), and the integral it winds up meets the contact as
+  // pressure the law never asked for; the feed-forward and the proportional part still act.
+  // It matters where a fill ends by the clock before the contact: the calibrated baseline's
+  // fill time and the first fill's approach. Off by default because it moves the reference:
+  // the baseline gains most (full campaign: its energy 4-18 J lower on seven plants, its dip
+  // on x_free -10 % 41.9 -> 38.8 N m, ~1 N m higher on K_is -10 % and x_max +10 %), the
+  // adaptive controller's learned shifts not at all, and 221/225 converged against 223
+  // (controller/README.md, session 12).
+  bool torque_pi_waits_for_contact = false;
   double inertia_phase_s = 0.30;
   double kp_torque_papnm = 600, ki_torque_papnms = 15000;
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;
