@@ -124,6 +124,7 @@ def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tm
     d = json.loads(run_one().stdout)["controller"]
     assert d["config"] is None and d["adapter_window_shifts"] == 8 and d["adapter_jacobian"] == "kalman"
     assert d["baseline_fill_s"] == 0.16 and d["baseline_boost_s"] == 0.1 and d["torque_pi_waits_for_contact"] is False
+    assert d["boost_cap_from_approach"] is True
 
 
 def test_campaign_run_refuses_a_bad_controller_config_naming_the_line(tmp_path):

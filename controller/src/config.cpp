@@ -100,6 +100,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
                    : s == "detector" && k == "driveline_observer"  ? &p.use_driveline_observer
                    : s == "detector" && k == "t34_from_breakaway" ? &p.t34_from_breakaway
                    : s == "adapter" && k == "identify_f0"         ? &a.identify_f0
+                   : s == "shaper" && k == "boost_cap_from_approach" ? &p.shaper.boost_cap_from_approach
                    : s == "loops" && k == "torque_pi_waits_for_contact" ? &p.loops.torque_pi_waits_for_contact
                                                                    : nullptr;
       if (flag) {

@@ -12,7 +12,7 @@ std::optional<ShiftEvidence> learn_from_shift(ControllerState& s, ControllerPara
   s.theta1 = learn_stroke_pressure(s.theta1, s.p_s_samples, s.shaper, p.shaper);
   // The contact as declared in the loop, not the record's refined one: the refinement's
   // window runs on into the hard rise of an over-boosted contact and reads it ~10 ms late.
-  if (!m.aborted) s.theta1 = learn_boost_cap(s.theta1, s.contact_samples_s, s.shaper, m.t23_declared_s, p.shaper);
+  if (!m.aborted) s.theta1 = learn_boost_cap(s.theta1, s.contact_samples_s, s.shaper, m.t23_declared_s, p.model, p.shaper);
   // Whether the next shift may drive Region 3 by the model (its t34 held), and how hard.
   s.theta1 = learn_region3_drive(s.theta1, m, p.loops);
   if (!adapt_theta0 || !p.shaper.adaptive || m.aborted || m.t23_s < 0 || m.t34_s < 0 || m.t23_hat_s < 0 || m.t34_hat_s < 0)

@@ -1,6 +1,7 @@
 #include "clutch_hil/controller/shaper.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 
 namespace clutch_hil::controller {
@@ -75,14 +76,26 @@ Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, con
   return n;
 }
 
+double boost_to_approach_flow_ratio(const ClutchModelParams& model, const ShaperParams& p) {
+  const double ps = estimated_stroke_pressure_pa(model);
+  const auto fill_flow = [&](double dp) { return model.k1_fill * dp + model.k2_fill * std::sqrt(dp); };
+  if (p.approach_pa <= ps || p.boost_pa <= p.approach_pa) return 1.0;
+  return fill_flow(p.boost_pa - ps) / fill_flow(p.approach_pa - ps);
+}
+
 Theta1 learn_boost_cap(const Theta1& th, std::vector<double>& samples, const ShaperState& s, double t23_s,
-                       const ShaperParams& p) {
+                       const ClutchModelParams& model, const ShaperParams& p) {
   Theta1 n = th;
   if (!p.adaptive || !p.learn_boost_cap || !(t23_s > 0)) return n;
   const bool crawled = s.model_ended && s.boost_end_s >= 0 && p.boost_cap_crawl_s > 0 &&
                        t23_s - (s.boost_end_s - s.start_s) > p.boost_cap_crawl_s;
   if (crawled) return n;
-  samples.push_back(t23_s);
+  double sample_s = t23_s;
+  if (p.boost_cap_from_approach && s.approach && !s.overdue && s.boost_end_s >= 0) {
+    const double at_chamber_s = s.boost_end_s - s.start_s + model.delay_s;
+    if (t23_s > at_chamber_s) sample_s = at_chamber_s + (t23_s - at_chamber_s) / boost_to_approach_flow_ratio(model, p);
+  }
+  samples.push_back(sample_s);
   while (static_cast<int>(samples.size()) > std::max(1, p.boost_cap_shifts)) samples.erase(samples.begin());
   std::vector<double> v = samples;
   std::sort(v.begin(), v.end());

@@ -181,6 +181,7 @@ int main(int argc, char** argv) {
                        {"first_boost_cap_s", cfg.controller.shaper.first_boost_cap_s},
                        {"stroke_max_s", cfg.controller.shaper.stroke_max_s},
                        {"boost_cap_crawl_s", cfg.controller.shaper.boost_cap_crawl_s},
+                       {"boost_cap_from_approach", cfg.controller.shaper.boost_cap_from_approach},
                        {"approach_pa", cfg.controller.shaper.approach_pa},
                        {"approach_fill_s", cfg.controller.shaper.approach_fill_s},
                        {"t23_lag_s", cfg.controller.detector.t23_lag_s},

@@ -626,3 +626,40 @@ TEST(ClosedLoop, TheTorqueLoopsIntegralWaitsForTheDetectedContact) {
   EXPECT_LT(on.max_cmd_waiting_pa, off.max_cmd_waiting_pa - 10e3);
   EXPECT_LT(on.baseline_dip_nm, off.baseline_dip_nm - 1.0);
 }
+
+// The first fill's contact, reached under the approach, teaches the boost cap as the
+// boost's contact it stands for (shaper.hpp, boost_cap_from_approach). From a slow model
+// (K1, K2 x0.5: it would boost on past the contact) the second shift's boost ends at that
+// cap: taken as declared, up to 15 ms after the contact (the piston driven into the
+// isolation spring at boost pressure; +6 ms over three seeds), translated, -2 ms.
+TEST(ClosedLoop, AnApproachContactTeachesTheCapTheBoostsContact) {
+  struct Figures {
+    double second_over_boost_s = 0, second_dip_nm = 0;
+  };
+  auto run = [](bool translate, int seed) {
+    harness::ClosedLoopConfig cfg;
+    cfg.seed = seed;
+    cfg.plant.sequence.repetitions = 2;
+    cfg.controller.shaper.boost_cap_from_approach = translate;
+    cfg.after_shift = learning_from(cfg, 0.5, 0.5);
+    const auto r = harness::run_closed_loop(cfg);
+    EXPECT_EQ(r.shifts.size(), 2u);
+    for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+    EXPECT_TRUE(r.shifts.front().summary.boost_time_s <= controller::ShaperParams{}.first_boost_cap_s + 1e-9);
+    return Figures{r.shifts.back().over_boost_s, r.shifts.back().truth_quality.torque_dip_nm};
+  };
+  Figures off, on;
+  for (int seed = 1; seed <= 3; ++seed) {
+    const Figures a = run(false, seed), b = run(true, seed);
+    std::printf("seed %d: second shift's boost end %+.1f / %+.1f ms from the contact, dip %.1f / %.1f N m "
+                "(contact as declared / translated)\n",
+                seed, 1e3 * a.second_over_boost_s, 1e3 * b.second_over_boost_s, a.second_dip_nm, b.second_dip_nm);
+    off.second_over_boost_s += a.second_over_boost_s / 3;
+    off.second_dip_nm += a.second_dip_nm / 3;
+    on.second_over_boost_s += b.second_over_boost_s / 3;
+    on.second_dip_nm += b.second_dip_nm / 3;
+  }
+  EXPECT_GT(off.second_over_boost_s, 0.004);
+  EXPECT_LT(on.second_over_boost_s, 0.0);
+  EXPECT_LT(on.second_dip_nm, off.second_dip_nm - 3.0);
+}

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 
 #include "clutch_hil/controller/estimator.hpp"
 
@@ -39,22 +40,22 @@ TEST(Shaper, TheBoostCapIsTheMedianOfTheLastContactsLessTheLead) {
   std::vector<double> samples;
   Theta1 th;
   EXPECT_LT(th.boost_cap_s, 0);  // none before a contact is seen
-  th = learn_boost_cap(th, samples, fill, -1, p);  // not detected: nothing learned
+  th = learn_boost_cap(th, samples, fill, -1, ClutchModelParams{}, p);  // not detected: nothing learned
   EXPECT_LT(th.boost_cap_s, 0);
   EXPECT_TRUE(samples.empty());
-  th = learn_boost_cap(th, samples, fill, 0.130, p);
+  th = learn_boost_cap(th, samples, fill, 0.130, ClutchModelParams{}, p);
   EXPECT_NEAR(th.boost_cap_s, 0.126, 1e-12);
-  th = learn_boost_cap(th, samples, fill, 0.120, p);
+  th = learn_boost_cap(th, samples, fill, 0.120, ClutchModelParams{}, p);
   EXPECT_NEAR(th.boost_cap_s, 0.121, 1e-12);  // median of two: their mean
-  th = learn_boost_cap(th, samples, fill, 0.200, p);  // an outlier does not move the median far
+  th = learn_boost_cap(th, samples, fill, 0.200, ClutchModelParams{}, p);  // an outlier does not move the median far
   EXPECT_NEAR(th.boost_cap_s, 0.126, 1e-12);
-  th = learn_boost_cap(th, samples, fill, 0.122, p);  // the oldest (0.130) leaves the window
+  th = learn_boost_cap(th, samples, fill, 0.122, ClutchModelParams{}, p);  // the oldest (0.130) leaves the window
   EXPECT_EQ(samples.size(), 3u);
   EXPECT_NEAR(th.boost_cap_s, 0.118, 1e-12);
   // The baseline, or the cap switched off, learns nothing.
   ShaperParams off = p;
   off.learn_boost_cap = false;
-  EXPECT_EQ(learn_boost_cap(Theta1{}, samples, fill, 0.1, off).boost_cap_s, Theta1{}.boost_cap_s);
+  EXPECT_EQ(learn_boost_cap(Theta1{}, samples, fill, 0.1, ClutchModelParams{}, off).boost_cap_s, Theta1{}.boost_cap_s);
 }
 
 // A contact the piston crawled to at the stroke pressure after the model ended the boost
@@ -65,20 +66,65 @@ TEST(Shaper, AContactCrawledToAfterAModelEndedBoostTeachesTheCapNothing) {
   p.boost_cap_lead_s = -0.002;
   p.boost_cap_crawl_s = 0.020;
   std::vector<double> samples;
-  Theta1 th = learn_boost_cap(Theta1{}, samples, fill_ended_at(0.090, true), 0.160, p);  // crawled 70 ms
+  Theta1 th = learn_boost_cap(Theta1{}, samples, fill_ended_at(0.090, true), 0.160, ClutchModelParams{}, p);  // crawled 70 ms
   EXPECT_LT(th.boost_cap_s, 0);
   EXPECT_TRUE(samples.empty());
-  th = learn_boost_cap(th, samples, fill_ended_at(0.110, true), 0.125, p);  // 15 ms: a boost's contact
+  th = learn_boost_cap(th, samples, fill_ended_at(0.110, true), 0.125, ClutchModelParams{}, p);  // 15 ms: a boost's contact
   EXPECT_NEAR(th.boost_cap_s, 0.127, 1e-12);
-  th = learn_boost_cap(th, samples, fill_ended_at(0.084, true), 0.198, p);  // crawled: the cap stays
+  th = learn_boost_cap(th, samples, fill_ended_at(0.084, true), 0.198, ClutchModelParams{}, p);  // crawled: the cap stays
   EXPECT_NEAR(th.boost_cap_s, 0.127, 1e-12);
   EXPECT_EQ(samples.size(), 1u);
-  th = learn_boost_cap(th, samples, fill_ended_at(0.127, false), 0.187, p);  // the cap ended it: teaches
+  th = learn_boost_cap(th, samples, fill_ended_at(0.127, false), 0.187, ClutchModelParams{}, p);  // the cap ended it: teaches
   EXPECT_EQ(samples.size(), 2u);
   EXPECT_NEAR(th.boost_cap_s, 0.5 * (0.125 + 0.187) + 0.002, 1e-12);
   p.boost_cap_crawl_s = 0;  // off: the crawl teaches too
-  th = learn_boost_cap(th, samples, fill_ended_at(0.084, true), 0.198, p);
+  th = learn_boost_cap(th, samples, fill_ended_at(0.084, true), 0.198, ClutchModelParams{}, p);
   EXPECT_EQ(samples.size(), 3u);
+}
+
+// A contact under the first fill's approach teaches the cap as the boost's contact it stands
+// for: the travel after the boost reached the chamber, shortened by the model's flow ratio
+// of the boost's pressure drop to the approach's.
+TEST(Shaper, AContactUnderTheFirstFillsApproachTeachesTheBoostsContact) {
+  ShaperParams p;
+  p.boost_cap_lead_s = -0.002;
+  const ClutchModelParams model;
+  // The ratio by hand from (2.9): Q = K1 dP + K2 sqrt(dP) above the stroke pressure.
+  const double ps = estimated_stroke_pressure_pa(model);
+  const auto q = [&](double dp) { return model.k1_fill * dp + model.k2_fill * std::sqrt(dp); };
+  const double r = q(p.boost_pa - ps) / q(p.approach_pa - ps);
+  EXPECT_NEAR(boost_to_approach_flow_ratio(model, p), r, 1e-12);
+  EXPECT_GT(r, 2.0);
+  EXPECT_LT(r, 5.0);
+  // Its split decides it, not its scale: K2 alone gives sqrt of the drops' ratio.
+  EXPECT_NEAR(boost_to_approach_flow_ratio(model_scaled(0.5), p), r, 1e-12);
+  ClutchModelParams k2_only = model;
+  k2_only.k1_fill = 0;
+  EXPECT_NEAR(boost_to_approach_flow_ratio(k2_only, p), std::sqrt((p.boost_pa - ps) / (p.approach_pa - ps)), 1e-12);
+
+  ShaperState fill = fill_ended_at(0.110, false);  // the first fill time ended the boost ...
+  fill.approach = true;                            // ... and the approach took the piston on
+  std::vector<double> samples;
+  const double at_chamber = 0.110 + model.delay_s;
+  Theta1 th = learn_boost_cap(Theta1{}, samples, fill, 0.137, model, p);
+  ASSERT_EQ(samples.size(), 1u);
+  EXPECT_NEAR(samples[0], at_chamber + (0.137 - at_chamber) / r, 1e-12);
+  EXPECT_NEAR(th.boost_cap_s, samples[0] + 0.002, 1e-12);
+  // A contact before the boost reached the chamber's end of it is the boost's own.
+  samples.clear();
+  learn_boost_cap(Theta1{}, samples, fill, 0.113, model, p);
+  EXPECT_NEAR(samples[0], 0.113, 1e-12);
+  // Not after an overdue stroke stage's approach, nor with the rule off.
+  ShaperState overdue = fill;
+  overdue.overdue = true;
+  samples.clear();
+  learn_boost_cap(Theta1{}, samples, overdue, 0.137, model, p);
+  EXPECT_NEAR(samples[0], 0.137, 1e-12);
+  ShaperParams off = p;
+  off.boost_cap_from_approach = false;
+  samples.clear();
+  learn_boost_cap(Theta1{}, samples, fill, 0.137, model, off);
+  EXPECT_NEAR(samples[0], 0.137, 1e-12);
 }
 
 TEST(Shaper, TheBoostEndsAtTheCapWhereASlowModelWouldBoostOn) {

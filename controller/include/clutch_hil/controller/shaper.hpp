@@ -128,6 +128,21 @@ struct ShaperParams {
   // the previous cap (or the first fill time). Shifts the cap (not the model) ended always
   // teach, so a cap that came too early can grow back. 0: every shift teaches.
   double boost_cap_crawl_s = 0.020;
+  // A contact reached under the first fill's approach (after the first fill time ended the
+  // boost) teaches the cap as the boost's contact it stands for: the piston's travel after
+  // the boost reached the chamber (its end plus the VFS delay, model.delay_s) took longer
+  // at the approach pressure than under the boost by the model's flow ratio
+  // r = Q(P_boost - P_s) / Q(P_approach - P_s), Q = K1 dP + K2 sqrt(dP) (2.9), and the sample
+  // is t_end + (t23 - t_end) / r. r depends on the model's K1/K2 split, not its scale
+  // (2.2 for K2 alone, 5 for K1 alone, 3.2 calibrated). Why: the approach's contact came
+  // 3-29 ms after the boost's would have (the nine plants' contacts under a continued boost
+  // 112-134 ms, after a 110 ms first fill and the approach 112-155 ms), and taken as it was
+  // it let a still-slow model's second boost run 9-15 ms past the contact: the campaign's
+  // second shifts were most of the shifts beyond the baseline's worst. r reads the
+  // measured stretch (1.4-2.2, the chamber's pressure falls from the boost's with a lag) as
+  // longer, so the sample comes early: an early cap grows back on the cap-ended boosts that
+  // follow, a late one drives the piston into the plates. false: the contact as declared.
+  bool boost_cap_from_approach = true;
 };
 
 enum class ShaperStage { kBoost, kStroke, kDone };
@@ -164,9 +179,14 @@ Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, con
 // The boost cap after a shift whose contact was detected at t23_s (s from the fill start;
 // < 0: not detected, nothing learned) with the fill `s`: the median of the last
 // boost_cap_shifts such times, less the lead; nothing learned from a model-ended boost
-// followed by a crawl (boost_cap_crawl_s). `samples` is the history (kept by the caller,
-// stored).
+// followed by a crawl (boost_cap_crawl_s); a contact under the first fill's approach taken
+// as the boost's it stands for, through `model`'s flows (boost_cap_from_approach).
+// `samples` is the history (kept by the caller, stored).
 Theta1 learn_boost_cap(const Theta1& th, std::vector<double>& samples, const ShaperState& s, double t23_s,
-                       const ShaperParams& p);
+                       const ClutchModelParams& model, const ShaperParams& p);
+// The flow ratio of an approach's contact to a boost's (boost_cap_from_approach): the
+// model's fill flow at the boost's pressure drop over that at the approach's, both above
+// the estimated stroke pressure; 1 where the approach is not above it.
+double boost_to_approach_flow_ratio(const ClutchModelParams& model, const ShaperParams& p);
 
 }  // namespace clutch_hil::controller
