@@ -58,6 +58,16 @@ std::function<void(const harness::ShiftRecord&, controller::ControllerState&, co
   cfg.controller.model.k2_fill *= k2_scale;
   return harness::learning_hook(ap);
 }
+// `shifts` shifts from a slow initial model (K1, K2 x0.5: it would boost on past the
+// contact), learning as the campaign does; none may abort.
+harness::ClosedLoopResult run_from_slow_model(harness::ClosedLoopConfig cfg, int shifts) {
+  cfg.plant.sequence.repetitions = shifts;
+  cfg.after_shift = learning_from(cfg, 0.5, 0.5);
+  const auto r = harness::run_closed_loop(cfg);
+  EXPECT_EQ(r.shifts.size(), static_cast<size_t>(shifts));
+  for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+  return r;
+}
 }  // namespace
 
 TEST(ClosedLoop, AdaptiveControllerShiftsTheNominalPlant) {
@@ -508,12 +518,8 @@ TEST(ClosedLoop, TheFirstFillTimeSparesASlowModelsFirstShift) {
   };
   auto run = [](double first_cap_s) {
     harness::ClosedLoopConfig cfg;
-    cfg.plant.sequence.repetitions = 5;
     cfg.controller.shaper.first_boost_cap_s = first_cap_s;
-    cfg.after_shift = learning_from(cfg, 0.5, 0.5);
-    const auto r = harness::run_closed_loop(cfg);
-    EXPECT_EQ(r.shifts.size(), 5u);
-    for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+    const auto r = run_from_slow_model(cfg, 5);
     Figures f;
     const auto& first = r.shifts.front();
     f.first_over_boost_s = first.over_boost_s;
@@ -639,12 +645,8 @@ TEST(ClosedLoop, AnApproachContactTeachesTheCapTheBoostsContact) {
   auto run = [](bool translate, int seed) {
     harness::ClosedLoopConfig cfg;
     cfg.seed = seed;
-    cfg.plant.sequence.repetitions = 2;
     cfg.controller.shaper.boost_cap_from_approach = translate;
-    cfg.after_shift = learning_from(cfg, 0.5, 0.5);
-    const auto r = harness::run_closed_loop(cfg);
-    EXPECT_EQ(r.shifts.size(), 2u);
-    for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+    const auto r = run_from_slow_model(cfg, 2);
     EXPECT_TRUE(r.shifts.front().summary.boost_time_s <= controller::ShaperParams{}.first_boost_cap_s + 1e-9);
     return Figures{r.shifts.back().over_boost_s, r.shifts.back().truth_quality.torque_dip_nm};
   };
