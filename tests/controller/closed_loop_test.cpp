@@ -592,10 +592,8 @@ TEST(ClosedLoop, TheTorqueLoopsIntegralWaitsForTheDetectedContact) {
     Figures f;
     {
       harness::ClosedLoopConfig cfg;
-      cfg.plant.sequence.repetitions = 1;
       cfg.plant.onc.x_free_m *= 0.9;
       cfg.controller.loops.torque_pi_waits_for_contact = waits;
-      cfg.after_shift = learning_from(cfg, 0.5, 0.5);
       cfg.on_tick = [&](const plant::PlantSim&, const controller::ControllerState& cs, const controller::ControllerInputs&) {
         if (cs.phase == controller::Phase::kTorque && cs.detector.t23_s < 0) {
           ++f.waiting_ticks;
@@ -603,9 +601,7 @@ TEST(ClosedLoop, TheTorqueLoopsIntegralWaitsForTheDetectedContact) {
           f.max_cmd_waiting_pa = std::max(f.max_cmd_waiting_pa, cs.onc_cmd_pa);
         }
       };
-      const auto r = harness::run_closed_loop(cfg);
-      EXPECT_EQ(r.shifts.size(), 1u);
-      for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+      run_from_slow_model(cfg, 1);
     }
     {
       harness::ClosedLoopConfig cfg;

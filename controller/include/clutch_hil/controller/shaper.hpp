@@ -134,10 +134,10 @@ struct ShaperParams {
   // at the approach pressure than under the boost by the model's flow ratio
   // r = Q(P_boost - P_s) / Q(P_approach - P_s), Q = K1 dP + K2 sqrt(dP) (2.9), and the sample
   // is t_end + (t23 - t_end) / r. r depends on the model's K1/K2 split, not its scale
-  // (2.2 for K2 alone, 5 for K1 alone, 3.2 calibrated). Why: the approach's contact came
+  // (2.3 for K2 alone, 5.5 for K1 alone, 3.4 calibrated, P_s 110.5 kPa). Why: the approach's contact came
   // 3-29 ms after the boost's would have (the nine plants' contacts under a continued boost
   // 112-134 ms, after a 110 ms first fill and the approach 112-155 ms), and taken as it was
-  // it let a still-slow model's second boost run 9-15 ms past the contact: the campaign's
+  // it let a still-slow model's second boost run 7-15 ms past the contact: the campaign's
   // second shifts were most of the shifts beyond the baseline's worst. r reads the
   // measured stretch (1.4-2.2, the chamber's pressure falls from the boost's with a lag) as
   // longer, so the sample comes early: an early cap grows back on the cap-ended boosts that
