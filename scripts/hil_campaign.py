@@ -280,6 +280,12 @@ def baseline_settings(settings: dict) -> str:
             + (f"{1e3 * fill:.0f} ms" if fill > 0 else "ended by the detected t23"))
 
 
+def pi_wait_name(value) -> str:
+    """The torque PI's wait as campaign_run records it: a name, or (runs before session 13)
+    true / false, which meant "always" / "never"."""
+    return {True: "always", False: "never"}.get(value, value) if isinstance(value, bool) else str(value)
+
+
 def settings_line(settings: dict | None, tool_args: list[str]) -> str:
     """What the controller ran with (campaign_run's 'controller' record), so a report says
     which calibration its figures belong to."""
@@ -287,7 +293,10 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
         return "Controller settings: not recorded by these runs."
     cfg = settings.get("config") or "the built-in defaults"
     return (f"Controller settings: {cfg}; torque phase {1e3 * settings['torque_phase_s']:.0f} ms, its law held to "
-            f"{1e3 * settings['torque_law_min_s']:.0f} ms, off-going margin {settings['ofg_margin']:g}"
+            f"{1e3 * settings['torque_law_min_s']:.0f} ms"
+            + (f", its integral waiting for the contact: {pi_wait_name(settings['torque_pi_waits_for_contact'])}"
+               if "torque_pi_waits_for_contact" in settings else "")
+            + f", off-going margin {settings['ofg_margin']:g}"
             + (f", Region-3 drive {settings['region3_drive_pa'] / 1e3:.0f} kPa" if "region3_drive_pa" in settings else "")
             + (f" (down {settings['region3_drive_step_down_pa'] / 1e3:g} / up {settings['region3_drive_step_up_pa'] / 1e3:g} "
                "kPa per driven shift)" if "region3_drive_step_down_pa" in settings else "")

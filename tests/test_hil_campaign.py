@@ -88,6 +88,7 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     assert s["controller"]["adapter_window_shifts"] == 1
     report = (tmp_path / "out" / "report.md").read_text()
     assert "the baseline's boost 100 ms, stroke pressure 140 kPa, fill 160 ms" in report
+    assert "its integral waiting for the contact: never" in report
     assert "Region-3 drive 100 kPa (down 15 / up 1 kPa per driven shift), first fill 110 ms then 200 kPa" in report
     assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
@@ -110,7 +111,7 @@ def run_one(*args):
 def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text('[loops]\ntorque_phase = "30 ms"\nofg_margin = 1.05\nregion3_drive = "50 kPa"\n'
-                   'region3_drive_step_down = "10 kPa"\ntorque_pi_waits_for_contact = true\n'
+                   'region3_drive_step_down = "10 kPa"\ntorque_pi_waits_for_contact = "always"\n'
                    '[adapter]\nwindow_shifts = 4\njacobian = "rls"\n[shaper]\nbaseline_fill = "170 ms"\n')
     r = run_one("--config", str(cfg), "--torque-phase", "0.045")
     assert r.returncode == 0, r.stderr
@@ -119,11 +120,11 @@ def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tm
     assert c["torque_phase_s"] == 0.045  # the command line's
     assert c["ofg_margin"] == 1.05 and c["adapter_window_shifts"] == 4 and c["adapter_jacobian"] == "rls"  # the file's
     assert c["baseline_fill_s"] == 0.17 and c["region3_drive_pa"] == 50e3 and c["region3_drive_step_down_pa"] == 10e3
-    assert c["torque_pi_waits_for_contact"] is True
+    assert c["torque_pi_waits_for_contact"] == "always"
     # Without a config, the controller's defaults.
     d = json.loads(run_one().stdout)["controller"]
     assert d["config"] is None and d["adapter_window_shifts"] == 8 and d["adapter_jacobian"] == "kalman"
-    assert d["baseline_fill_s"] == 0.16 and d["baseline_boost_s"] == 0.1 and d["torque_pi_waits_for_contact"] is False
+    assert d["baseline_fill_s"] == 0.16 and d["baseline_boost_s"] == 0.1 and d["torque_pi_waits_for_contact"] == "never"
     assert d["boost_cap_from_approach"] is True
 
 
@@ -190,3 +191,16 @@ def test_settled_k_compares_the_runs_medians_by_quartiles_and_one_runs_wander():
     assert p["settled"]["k2"] == {"across_runs_iqr": 0.0, "in_a_run_median": 0.0}
     report = h.report(h.summarise(results), [], 4, 1.0)
     assert "| nominal | 22.7 % | 22.2 % | 0.0 % | 0.0 % |" in report
+
+
+def test_the_settings_line_names_the_torque_pis_wait_old_records_included():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import hil_campaign as h
+    base = {"torque_phase_s": 0.04, "torque_law_min_s": 0.05, "ofg_margin": 1.15, "adapter_window_shifts": 8,
+            "adapter_k_prior_s": 0.01, "adapter_jacobian": "kalman"}
+    line = h.settings_line(dict(base, torque_pi_waits_for_contact="after_approach"), [])
+    assert "its law held to 50 ms, its integral waiting for the contact: after_approach, off-going margin" in line
+    # Runs recorded before the wait had three modes wrote true / false.
+    assert "waiting for the contact: always" in h.settings_line(dict(base, torque_pi_waits_for_contact=True), [])
+    assert "waiting for the contact: never" in h.settings_line(dict(base, torque_pi_waits_for_contact=False), [])
+    assert "waiting" not in h.settings_line(base, [])

@@ -5,6 +5,16 @@
 
 namespace clutch_hil::controller {
 
+const char* to_string(TorquePiWait w) {
+  return w == TorquePiWait::kNever ? "never" : w == TorquePiWait::kAlways ? "always" : "after_approach";
+}
+
+std::optional<TorquePiWait> torque_pi_wait_named(std::string_view name) {
+  for (auto w : {TorquePiWait::kNever, TorquePiWait::kAfterApproach, TorquePiWait::kAlways})
+    if (name == to_string(w)) return w;
+  return std::nullopt;
+}
+
 double ClutchTorqueMap::mu_at(double slip) const { return mu + mu_slope * std::tanh(std::abs(slip) / slip_ref_radps); }
 
 double ClutchTorqueMap::pressure_for(double torque_nm, double slip) const {

@@ -86,6 +86,15 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
         a.jacobian.method = *m;
         continue;
       }
+      if (s == "loops" && k == "torque_pi_waits_for_contact") {
+        const auto name = value.value<std::string>();
+        const auto w = name ? torque_pi_wait_named(*name) : std::nullopt;
+        if (!w)
+          throw std::runtime_error(fmt::format(
+              "{}:{}: loops.torque_pi_waits_for_contact must be \"never\", \"after_approach\" or \"always\"", path, line));
+        p.loops.torque_pi_waits_for_contact = *w;
+        continue;
+      }
       int* count = s == "adapter" && k == "every_n_shifts" ? &a.every_n_shifts
                    : s == "adapter" && k == "window_shifts" ? &a.window_shifts
                                                             : nullptr;
@@ -101,7 +110,6 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
                    : s == "detector" && k == "t34_from_breakaway" ? &p.t34_from_breakaway
                    : s == "adapter" && k == "identify_f0"         ? &a.identify_f0
                    : s == "shaper" && k == "boost_cap_from_approach" ? &p.shaper.boost_cap_from_approach
-                   : s == "loops" && k == "torque_pi_waits_for_contact" ? &p.loops.torque_pi_waits_for_contact
                                                                    : nullptr;
       if (flag) {
         if (!value.is_boolean()) throw std::runtime_error(fmt::format("{}:{}: {}.{} must be true or false", path, line, s, k));

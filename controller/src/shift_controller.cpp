@@ -82,7 +82,9 @@ double torque_phase_onc_pa(ControllerState& s, const ControllerParams& p, double
   const double ff = p.onc_map.pressure_for(target, slip_radps);
   const double fb = s.torque_pi.step(target - s.onc_torque_est_nm, dt, p.loops.kp_torque_papnm, p.loops.ki_torque_papnms,
                                      -300e3, 300e3);
-  if (p.loops.torque_pi_waits_for_contact && s.detector.t23_s < 0) s.torque_pi.integral = 0;
+  const TorquePiWait w = p.loops.torque_pi_waits_for_contact;
+  if (s.detector.t23_s < 0 && (w == TorquePiWait::kAlways || (w == TorquePiWait::kAfterApproach && s.shaper.approach)))
+    s.torque_pi.integral = 0;
   const double floor = std::max(s.stroke_floor_pa, region3_drive_floor_pa(s, p, slip_radps));
   return std::clamp(std::max(ff + fb, floor), 0.0, p.line_pa);
 }

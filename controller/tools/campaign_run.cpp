@@ -172,7 +172,7 @@ int main(int argc, char** argv) {
   out["controller"] = {{"config", controller_cfg.empty() ? json(nullptr) : json(controller_cfg)},
                        {"torque_phase_s", loops.torque_phase_s},
                        {"torque_law_min_s", loops.torque_law_min_s},
-                       {"torque_pi_waits_for_contact", loops.torque_pi_waits_for_contact},
+                       {"torque_pi_waits_for_contact", controller::to_string(loops.torque_pi_waits_for_contact)},
                        {"ofg_margin", loops.ofg_margin},
                        {"region3_drive_pa", loops.region3_drive_pa},
                        {"region3_drive_step_down_pa", loops.region3_drive_step_down_pa},

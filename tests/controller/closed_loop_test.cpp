@@ -68,6 +68,11 @@ harness::ClosedLoopResult run_from_slow_model(harness::ClosedLoopConfig cfg, int
   for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
   return r;
 }
+
+// The first fill time ends the boost at the first control tick at or after it.
+double first_fill_end_bound_s(const harness::ClosedLoopConfig& cfg) {
+  return cfg.controller.shaper.first_boost_cap_s + cfg.plant.frame_period_s + 1e-9;
+}
 }  // namespace
 
 TEST(ClosedLoop, AdaptiveControllerShiftsTheNominalPlant) {
@@ -578,17 +583,19 @@ TEST(ClosedLoop, TheLearnedBoostCapEndsASlowModelsOverBoost) {
 // torque_pi_waits_for_contact). On x_free -10 % the contact comes late: a slow initial
 // model's first fill ends by the approach's clock 20+ ms before it, and the calibrated
 // baseline's fill time before it too, so their torque phases ramp against a clutch that
-// carries nothing (the contact is declared ~30 ms after the phase began here). With the rule
-// the integral stays at zero until then and the command stays lower; the baseline's shifts
-// dip less.
+// carries nothing (the contact is declared ~30 ms after the phase began here). Waiting, the
+// integral stays at zero until then and the command stays lower. "always" holds it in the
+// baseline's shifts too, which then dip less; "after_approach" (the default) only after an
+// approach, so the baseline's shifts are exactly those of "never".
 TEST(ClosedLoop, TheTorqueLoopsIntegralWaitsForTheDetectedContact) {
+  using controller::TorquePiWait;
   struct Figures {
     int waiting_ticks = 0;            // torque phase, contact not yet declared
     double max_abs_integral = 0;      // over those ticks
     double max_cmd_waiting_pa = 0;    // the on-coming command's highest over those ticks
     double baseline_dip_nm = 0;       // mean over the baseline's shifts
   };
-  auto run = [](bool waits) {
+  auto run = [](TorquePiWait waits) {
     Figures f;
     {
       harness::ClosedLoopConfig cfg;
@@ -601,7 +608,8 @@ TEST(ClosedLoop, TheTorqueLoopsIntegralWaitsForTheDetectedContact) {
           f.max_cmd_waiting_pa = std::max(f.max_cmd_waiting_pa, cs.onc_cmd_pa);
         }
       };
-      run_from_slow_model(cfg, 1);
+      const auto r = run_from_slow_model(cfg, 1);
+      EXPECT_LE(r.shifts.front().summary.boost_time_s, first_fill_end_bound_s(cfg));
     }
     {
       harness::ClosedLoopConfig cfg;
@@ -616,17 +624,22 @@ TEST(ClosedLoop, TheTorqueLoopsIntegralWaitsForTheDetectedContact) {
         f.baseline_dip_nm += s.truth_quality.torque_dip_nm / 8;
       }
     }
-    std::printf("torque PI waits for the contact %-3s: first fill %d ticks before the declared contact, |integral| up to "
-                "%.2f N m s, command up to %.0f kPa; baseline dip %.1f N m\n",
-                waits ? "on" : "off", f.waiting_ticks, f.max_abs_integral, f.max_cmd_waiting_pa / 1e3, f.baseline_dip_nm);
+    std::printf("torque PI waits for the contact %-14s: first fill %d ticks before the declared contact, |integral| up "
+                "to %.2f N m s, command up to %.0f kPa; baseline dip %.1f N m\n",
+                controller::to_string(waits), f.waiting_ticks, f.max_abs_integral, f.max_cmd_waiting_pa / 1e3,
+                f.baseline_dip_nm);
     return f;
   };
-  const Figures off = run(false), on = run(true);
-  EXPECT_GE(on.waiting_ticks, 5);  // the torque phase did begin before the contact
-  EXPECT_EQ(on.max_abs_integral, 0.0);
-  EXPECT_GT(off.max_abs_integral, 0.1);
-  EXPECT_LT(on.max_cmd_waiting_pa, off.max_cmd_waiting_pa - 10e3);
-  EXPECT_LT(on.baseline_dip_nm, off.baseline_dip_nm - 1.0);
+  const Figures never = run(TorquePiWait::kNever), after = run(TorquePiWait::kAfterApproach),
+                always = run(TorquePiWait::kAlways);
+  EXPECT_GE(always.waiting_ticks, 5);  // the torque phase did begin before the contact
+  EXPECT_GT(never.max_abs_integral, 0.1);
+  for (const Figures& w : {after, always}) {
+    EXPECT_EQ(w.max_abs_integral, 0.0);
+    EXPECT_LT(w.max_cmd_waiting_pa, never.max_cmd_waiting_pa - 10e3);
+  }
+  EXPECT_LT(always.baseline_dip_nm, never.baseline_dip_nm - 1.0);
+  EXPECT_EQ(after.baseline_dip_nm, never.baseline_dip_nm);  // lockstep: the same shifts to the bit
 }
 
 // The first fill's contact, reached under the approach, teaches the boost cap as the
@@ -643,7 +656,7 @@ TEST(ClosedLoop, AnApproachContactTeachesTheCapTheBoostsContact) {
     cfg.seed = seed;
     cfg.controller.shaper.boost_cap_from_approach = translate;
     const auto r = run_from_slow_model(cfg, 2);
-    EXPECT_TRUE(r.shifts.front().summary.boost_time_s <= controller::ShaperParams{}.first_boost_cap_s + 1e-9);
+    EXPECT_LE(r.shifts.front().summary.boost_time_s, first_fill_end_bound_s(cfg));
     return Figures{r.shifts.back().over_boost_s, r.shifts.back().truth_quality.torque_dip_nm};
   };
   Figures off, on;

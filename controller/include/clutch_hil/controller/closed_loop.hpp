@@ -11,7 +11,16 @@
 // turbine side, plus a PI on the speed-ratio error. Lock-up when the slip is small.
 #pragma once
 
+#include <optional>
+#include <string_view>
+
 namespace clutch_hil::controller {
+
+// When the torque phase's PI integral waits for the detected contact (ClosedLoopParams).
+enum class TorquePiWait { kNever, kAfterApproach, kAlways };
+// "never", "after_approach", "always": the names in configs and in the campaign's records.
+const char* to_string(TorquePiWait w);
+std::optional<TorquePiWait> torque_pi_wait_named(std::string_view name);
 
 // Region-4 capacity T = mu(slip) R N (P A - F0), with the friction material's calibrated
 // curve mu(slip) = mu + mu_slope tanh(|slip| / slip_ref) (from its bench test).
@@ -59,17 +68,22 @@ struct ClosedLoopParams {
   // 50 ms costs x_free -10 %'s convergence (above).
   double torque_phase_s = 0.04;
   double torque_law_min_s = 0.05;  // the on-coming clutch on the torque phase's law at least this long
-  // true: the torque law's PI keeps its integral at zero until the contact is detected.
+  // When the torque law's PI keeps its integral at zero until the contact is detected.
   // Before that its error is the ramp's target against a clutch that carries nothing (or
   // only its first N m, under the noise), and the integral it winds up meets the contact as
   // pressure the law never asked for; the feed-forward and the proportional part still act.
-  // It matters where a fill ends by the clock before the contact: the calibrated baseline's
-  // fill time and the first fill's approach. Off by default because it moves the reference:
-  // the baseline gains most (full campaign: its energy 4-18 J lower on seven plants, its dip
-  // on x_free -10 % 41.9 -> 38.8 N m, ~1 N m higher on K_is -10 % and x_max +10 %), the
-  // adaptive controller's learned shifts not at all, and 221/225 converged against 223
-  // (controller/README.md, session 12).
-  bool torque_pi_waits_for_contact = false;
+  // It matters where a fill ends by the clock before the contact. kAfterApproach: only in
+  // the torque phases the approach pressure's clock began (the adaptive shaper's first fill
+  // and overdue fills: the fill's end was a guess, not a sign of the contact); with it the
+  // first fill time can leave the VFS's delay before the earliest contact (105 ms), and
+  // the first shift's dip is within 0.7 N m of the baseline's median on all nine plants
+  // (controller/README.md, session 13). kAlways: every torque phase, the calibrated
+  // baseline's too, whose fill time ends before the contact off-nominal: the baseline then
+  // gains most (full campaign: its energy 4-18 J lower on seven plants, its dip on x_free
+  // -10 % 41.9 -> 38.8 N m, ~1 N m higher on K_is -10 % and x_max +10 %), the adaptive
+  // controller's learned shifts not at all (session 12). Not the default because it
+  // changes the reference the results are stated against.
+  TorquePiWait torque_pi_waits_for_contact = TorquePiWait::kNever;
   double inertia_phase_s = 0.30;
   double kp_torque_papnm = 600, ki_torque_papnms = 15000;
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;
