@@ -88,8 +88,8 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     assert s["controller"]["adapter_window_shifts"] == 1
     report = (tmp_path / "out" / "report.md").read_text()
     assert "the baseline's boost 100 ms, stroke pressure 140 kPa, fill 160 ms" in report
-    assert "its integral waiting for the contact: never" in report
-    assert "Region-3 drive 100 kPa (down 15 / up 1 kPa per driven shift), first fill 110 ms then 200 kPa" in report
+    assert "its integral waiting for the contact: after_approach" in report
+    assert "Region-3 drive 100 kPa (down 15 / up 1 kPa per driven shift), first fill 105 ms then 200 kPa" in report
     assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
     assert abs(run["shifts"][-1]["k1"] / 1.76e-10 - 0.5) < 0.5 * 0.05
@@ -124,7 +124,7 @@ def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tm
     # Without a config, the controller's defaults.
     d = json.loads(run_one().stdout)["controller"]
     assert d["config"] is None and d["adapter_window_shifts"] == 8 and d["adapter_jacobian"] == "kalman"
-    assert d["baseline_fill_s"] == 0.16 and d["baseline_boost_s"] == 0.1 and d["torque_pi_waits_for_contact"] == "never"
+    assert d["baseline_fill_s"] == 0.16 and d["baseline_boost_s"] == 0.1 and d["torque_pi_waits_for_contact"] == "after_approach"
     assert d["boost_cap_from_approach"] is True
 
 

@@ -371,29 +371,33 @@ TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord
     double dip_nm = 0, shift_s = 0, t23_abs_err_s = 0;
   };
   auto run = [](double ramp_s, double law_min_s) {
-    harness::ClosedLoopConfig cfg;
-    cfg.plant.sequence.repetitions = 24;
-    cfg.controller.loops.torque_phase_s = ramp_s;
-    cfg.controller.loops.torque_law_min_s = law_min_s;
-    // The ramp's own effect: the Region-3 drive (next test), once on, sets how hard the
-    // piston crosses Region 3 whatever the ramp, and whether it is on in a shift depends on
-    // the run's history, which would then decide the comparison.
-    cfg.controller.loops.region3_drive_pa = 0;
-    cfg.after_shift = learning_from(cfg);
-    const auto r = harness::run_closed_loop(cfg);
-    // Medians: a run of 20 shifts may hold one or two whose soft contact the onset test
-    // reads ~100 ms late (0.3 % of the campaign's shifts), and a mean would then judge the
-    // ramp by that chance.
+    // Medians over three noise seeds: a run of 20 shifts may hold one or two whose soft
+    // contact the onset test reads ~100 ms late (0.3 % of the campaign's shifts), and one
+    // run's history (its first fill, its adapter's path) moves its own median dip by ~1 N m;
+    // a mean or a single run would then judge the ramp by that chance.
     std::vector<double> dip_nm, shift_s, t23_abs_err_s;
-    for (size_t i = 4; i < r.shifts.size(); ++i) {  // after the first learning steps
-      const auto& s = r.shifts[i];
-      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
-      if (s.summary.aborted || s.summary.t23_s < 0 || s.truth.t23_s < 0) continue;
-      dip_nm.push_back(s.truth_quality.torque_dip_nm);
-      shift_s.push_back(s.summary.shift_time_s);
-      t23_abs_err_s.push_back(std::abs(s.det_err_t23_s));
+    for (int seed = 1; seed <= 3; ++seed) {
+      harness::ClosedLoopConfig cfg;
+      cfg.seed = seed;
+      cfg.plant.sequence.repetitions = 14;
+      cfg.controller.loops.torque_phase_s = ramp_s;
+      cfg.controller.loops.torque_law_min_s = law_min_s;
+      // The ramp's own effect: the Region-3 drive (next test), once on, sets how hard the
+      // piston crosses Region 3 whatever the ramp, and whether it is on in a shift depends on
+      // the run's history, which would then decide the comparison.
+      cfg.controller.loops.region3_drive_pa = 0;
+      cfg.after_shift = learning_from(cfg);
+      const auto r = harness::run_closed_loop(cfg);
+      for (size_t i = 4; i < r.shifts.size(); ++i) {  // after the first learning steps
+        const auto& s = r.shifts[i];
+        EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+        if (s.summary.aborted || s.summary.t23_s < 0 || s.truth.t23_s < 0) continue;
+        dip_nm.push_back(s.truth_quality.torque_dip_nm);
+        shift_s.push_back(s.summary.shift_time_s);
+        t23_abs_err_s.push_back(std::abs(s.det_err_t23_s));
+      }
     }
-    EXPECT_GE(dip_nm.size(), 15u);
+    EXPECT_GE(dip_nm.size(), 25u);
     const Figures f{quantile(dip_nm, 0.5), quantile(shift_s, 0.5), quantile(t23_abs_err_s, 0.5)};
     std::printf("ramp %.0f ms, law held %.0f ms: median dip %.1f N m, shift %.3f s, |t23 error| %.1f ms (%zu shifts)\n",
                 ramp_s * 1e3, law_min_s * 1e3, f.dip_nm, f.shift_s, f.t23_abs_err_s * 1e3, dip_nm.size());
@@ -640,6 +644,42 @@ TEST(ClosedLoop, TheTorqueLoopsIntegralWaitsForTheDetectedContact) {
   }
   EXPECT_LT(always.baseline_dip_nm, never.baseline_dip_nm - 1.0);
   EXPECT_EQ(after.baseline_dip_nm, never.baseline_dip_nm);  // lockstep: the same shifts to the bit
+}
+
+// The first fill time leaves the VFS's delay before the earliest contact (shaper.hpp,
+// first_boost_cap_s, 105 ms with the torque PI waiting after the approach). On x_max -10 %
+// the contact under a continued boost comes at 112 ms: a slow model's first boost capped at
+// 110 ms still has boost pressure in the chamber then (the valve's 5 ms delay), and the
+// piston meets the isolation spring hard; at 105 ms the approach takes it there.
+TEST(ClosedLoop, TheFirstFillTimeLeavesTheValvesDelayBeforeTheEarliestContact) {
+  struct Figures {
+    double boost_end_s = 0, dip_nm = 0;
+  };
+  auto run = [](double cap_s, controller::TorquePiWait waits, int seed) {
+    harness::ClosedLoopConfig cfg;
+    cfg.seed = seed;
+    cfg.plant.onc.x_max_m *= 0.9;
+    cfg.controller.shaper.first_boost_cap_s = cap_s;
+    cfg.controller.loops.torque_pi_waits_for_contact = waits;
+    const auto r = run_from_slow_model(cfg, 1);
+    const auto& first = r.shifts.front();
+    EXPECT_FALSE(first.summary.aborted) << first.summary.abort_reason;
+    EXPECT_LE(first.summary.boost_time_s, first_fill_end_bound_s(cfg));  // the slow model did not end it
+    return Figures{first.summary.boost_time_s, first.truth_quality.torque_dip_nm};
+  };
+  const controller::ShaperParams shaper;
+  const controller::ClosedLoopParams loops;
+  Figures late, dflt;
+  for (int seed = 1; seed <= 3; ++seed) {
+    const Figures a = run(0.110, controller::TorquePiWait::kNever, seed);
+    const Figures b = run(shaper.first_boost_cap_s, loops.torque_pi_waits_for_contact, seed);
+    std::printf("seed %d: first shift's boost %.0f / %.0f ms, dip %.1f / %.1f N m (110 ms, PI never waits / the "
+                "defaults)\n",
+                seed, 1e3 * a.boost_end_s, 1e3 * b.boost_end_s, a.dip_nm, b.dip_nm);
+    late.dip_nm += a.dip_nm / 3;
+    dflt.dip_nm += b.dip_nm / 3;
+  }
+  EXPECT_LT(dflt.dip_nm, late.dip_nm - 1.5);
 }
 
 // The first fill's contact, reached under the approach, teaches the boost cap as the

@@ -83,7 +83,7 @@ struct ClosedLoopParams {
   // -10 % 41.9 -> 38.8 N m, ~1 N m higher on K_is -10 % and x_max +10 %), the adaptive
   // controller's learned shifts not at all (session 12). Not the default because it
   // changes the reference the results are stated against.
-  TorquePiWait torque_pi_waits_for_contact = TorquePiWait::kNever;
+  TorquePiWait torque_pi_waits_for_contact = TorquePiWait::kAfterApproach;
   double inertia_phase_s = 0.30;
   double kp_torque_papnm = 600, ki_torque_papnms = 15000;
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;

@@ -81,10 +81,15 @@ struct ShaperParams {
   // model may be far off, and a slow one keeps the boost on past the contact until the
   // contact is detected (~25 ms later, sensor-limited), driving the piston into the plates at
   // boost pressure: campaign first-shift dips of 72-96 N m against the baseline's worst
-  // 46-56. 110 ms is just before the earliest contact under this boost of the plant
-  // family (x_max -10 %, at 112 ms; nominal 123): at 115 a slow model still over-boosted
-  // x_max -10 %'s first shift by ~3 ms (first-shift p90 60.5 N m, 50.0 at 110; full
-  // campaigns, controller/README.md, session 11). approach_pa is just above the
+  // 46-56. 105 ms leaves the VFS's 5 ms delay before the earliest contact under this boost
+  // of the plant family (x_max -10 %, at 112 ms; nominal 123), so the chamber is off boost
+  // pressure when the piston gets there: at 110 ms half of x_max -10 %'s first shifts met
+  // the contact at boost pressure (first-shift median 48.3 N m against the baseline's
+  // 46.2; 46.0 at 105), and at 115 a slow model over-boosted it by ~3 ms (p90 60.5 N m).
+  // The later contacts then come further after the cap (x_free -10 %: 34 ms), which the
+  // torque phase's PI must not wind up against (ClosedLoopParams::
+  // torque_pi_waits_for_contact, after_approach); without that 105 ms cost x_free -10 %
+  // 1.5 N m (full campaigns, controller/README.md, sessions 11-13). approach_pa is just above the
   // pressure at the plates (~190 kPa here), so the piston closes the gap and crosses Region
   // 3 at a moderate push but cannot be driven hard into the plates before the contact is
   // declared; the stroke pressure instead (~100 kPa) crawls, and the onset test reads such a
@@ -92,7 +97,7 @@ struct ShaperParams {
   // 115 ms with 200 kPa, 110 with 215 kPa; with the approach's fill clock-ended, 110 / 200
   // kept every plant's convergence (224/225, 225/225 against the truth). 0: off;
   // learn_boost_cap false turns both caps off (the first fill time is the cap's start).
-  double first_boost_cap_s = 0.110;
+  double first_boost_cap_s = 0.105;
   double approach_pa = 200e3;
   // The approach's fill ends by the clock this long after the boost (or at the detected or
   // modelled t23 if sooner), as the calibrated baseline's does (thesis 2.2.2 / 3.2): the
