@@ -88,8 +88,9 @@ struct ShaperParams {
   // 46.2; 46.0 at 105), and at 115 a slow model over-boosted it by ~3 ms (p90 60.5 N m).
   // The later contacts then come further after the cap (x_free -10 %: 34 ms), which the
   // torque phase's PI must not wind up against (ClosedLoopParams::
-  // torque_pi_waits_for_contact, after_approach); without that 105 ms cost x_free -10 %
-  // 1.5 N m (full campaigns, controller/README.md, sessions 11-13). approach_pa is just above the
+  // torque_pi_waits_for_contact, after_approach); without that, at 105 ms x_free -10 %'s
+  // first-shift median was 2.0 N m deeper than the baseline's (0.5 at 110; full campaigns,
+  // controller/README.md, sessions 11-13). approach_pa is just above the
   // pressure at the plates (~190 kPa here), so the piston closes the gap and crosses Region
   // 3 at a moderate push but cannot be driven hard into the plates before the contact is
   // declared; the stroke pressure instead (~100 kPa) crawls, and the onset test reads such a
