@@ -8,9 +8,16 @@ namespace {
 
 double sqrt_reg(double dp, double pt) { return dp / std::sqrt(dp + pt); }
 
-double flow_m3ps(const ClutchModelParams& p, double dp) {
-  if (dp >= 0) return p.k1_fill * dp + p.k2_fill * sqrt_reg(dp, p.sqrt_transition_pa);
-  return -(p.k1_drain * -dp + p.k2_drain * sqrt_reg(-dp, p.sqrt_transition_pa));
+// k1_scale: the laminar coefficients' factor at this oil temperature (laminar_k1_scale).
+double flow_m3ps(const ClutchModelParams& p, double dp, double k1_scale) {
+  if (dp >= 0) return k1_scale * p.k1_fill * dp + p.k2_fill * sqrt_reg(dp, p.sqrt_transition_pa);
+  return -(k1_scale * p.k1_drain * -dp + p.k2_drain * sqrt_reg(-dp, p.sqrt_transition_pa));
+}
+
+// mu(T) / mu(T_ref) by Andrade's law (> 1 when cold), the oil's model of Region 1's T1.
+double viscosity_ratio(const ClutchModelParams& p, double oil_temp_c) {
+  const double t = oil_temp_c + 273.15, t_ref = p.region1_ref_temp_c + 273.15;
+  return std::exp(p.viscosity_b_k * (1.0 / t - 1.0 / t_ref));
 }
 
 double delayed_command(const EstimatorState& s, double dt, const ClutchModelParams& p) {
@@ -28,9 +35,11 @@ double model_pressure_pa(const ClutchModelParams& p, double x) {
 double model_stroke_pressure_pa(const ClutchModelParams& p) { return (p.f0_n - p.k_return_npm * p.x_max_m) / p.area_m2; }
 
 double region1_duration_s(const ClutchModelParams& p, double oil_temp_c) {
-  const double t = oil_temp_c + 273.15, t_ref = p.region1_ref_temp_c + 273.15;
-  const double visc_ratio = std::exp(p.viscosity_b_k * (1.0 / t - 1.0 / t_ref));
-  return p.region1_s * std::pow(visc_ratio, p.region1_visc_exponent);
+  return p.region1_s * std::pow(viscosity_ratio(p, oil_temp_c), p.region1_visc_exponent);
+}
+
+double laminar_k1_scale(const ClutchModelParams& p, double oil_temp_c) {
+  return p.laminar_visc_exponent == 0 ? 1.0 : std::pow(viscosity_ratio(p, oil_temp_c), -p.laminar_visc_exponent);
 }
 
 EstimatorState initial_estimator_state(const ClutchModelParams& p, double t_s) {
@@ -78,9 +87,10 @@ EstimatorState estimator_step(const EstimatorState& s0, double u_cmd, double oil
       constexpr int kSub = 4;
       const double h = dt / kSub;
       const double x_before = s.x_m;
+      const double k1_scale = laminar_k1_scale(p, oil_temp_c);
       for (int i = 0; i < kSub; ++i) {
         const double dp = u - model_pressure_pa(p, s.x_m);
-        s.x_m -= h * flow_m3ps(p, dp) / p.area_m2;  // (2.10)
+        s.x_m -= h * flow_m3ps(p, dp, k1_scale) / p.area_m2;  // (2.10)
         if (s.x_m <= 0) break;
         if (s.x_m >= p.x_max_m) break;
       }

@@ -714,3 +714,28 @@ TEST(ClosedLoop, AnApproachContactTeachesTheCapTheBoostsContact) {
   EXPECT_LT(on.second_over_boost_s, 0.0);
   EXPECT_LT(on.second_dip_nm, off.second_dip_nm - 3.0);
 }
+
+// The model's laminar flow follows the oil temperature the bus reports (estimator.hpp,
+// laminar_visc_exponent): on a plant at 50 degC the calibrated model, unadapted, predicts
+// the fill's events closer to the plant's than with the flow as at 80 degC.
+TEST(ClosedLoop, TheModelsFlowFollowsTheOilTemperature) {
+  auto model_error_s = [](double exponent) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.repetitions = 3;
+    cfg.plant.oil.temperature_c = 50;
+    cfg.controller.model.laminar_visc_exponent = exponent;
+    const auto r = harness::run_closed_loop(cfg);  // no learning: the calibration as it is
+    EXPECT_EQ(r.shifts.size(), 3u);
+    double e = 0;
+    for (const auto& s : r.shifts) {
+      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+      const double t0 = s.summary.start_s;  // the summary's times are from the shift's start
+      e += (std::abs(t0 + s.summary.t23_hat_s - s.truth.t23_s) + std::abs(t0 + s.summary.t34_hat_s - s.truth.t34_s)) / 6;
+    }
+    std::printf("oil 50 degC, K1 ~ fluidity^%.0f: model t23/t34 against the plant's, mean |error| %.1f ms\n", exponent,
+                1e3 * e);
+    return e;
+  };
+  const double flat = model_error_s(0), scaled = model_error_s(1);
+  EXPECT_LT(scaled, 0.7 * flat);
+}

@@ -1,6 +1,6 @@
 // The low-order clutch model (2.11)-(2.14) on its own: the regions in order, the
 // quasi-static pressure law, under-stroke reversal, Region-4 lag and delay, the low-pass
-// on the 4 -> 3 return, and oil temperature in Region 1.
+// on the 4 -> 3 return, and oil temperature in Region 1 and in the laminar flow.
 #include "clutch_hil/controller/estimator.hpp"
 
 #include <gtest/gtest.h>
@@ -92,4 +92,27 @@ TEST(Estimator, ColdOilLengthensRegion1) {
   ClutchModelParams p;
   EXPECT_NEAR(region1_duration_s(p, 80), p.region1_s, 1e-12);
   EXPECT_GT(region1_duration_s(p, 20), 1.8 * p.region1_s);
+}
+
+// K1, the laminar part of the fill flow, scales with the oil's fluidity (estimator.hpp);
+// Region 3's crawl, where the pressure drop is small and K1 carries most of the flow, is
+// where the temperature shows. K2 (the orifice's turbulent part) does not take it.
+TEST(Estimator, ColdOilSlowsTheLaminarFlowOnly) {
+  ClutchModelParams p;
+  EXPECT_EQ(laminar_k1_scale(p, p.region1_ref_temp_c), 1.0);
+  EXPECT_NEAR(laminar_k1_scale(p, 40), std::exp(-p.viscosity_b_k * (1 / 313.15 - 1 / 353.15)), 1e-12);
+  auto crawl_s = [](const ClutchModelParams& m, double temp_c) {  // Region 3's crossing, t34 - t23
+    const Trace tr = run(m, 1.5, [](double) { return 250e3; }, temp_c);  // Region 1 moves it, not the crossing
+    const auto& f = tr.s.back();
+    EXPECT_EQ(f.region, 4);
+    return f.t34_s - f.t23_s;
+  };
+  const double hot = crawl_s(p, 80), cold = crawl_s(p, 40);
+  EXPECT_GT(cold, 1.2 * hot);
+  ClutchModelParams off = p;
+  off.laminar_visc_exponent = 0;
+  EXPECT_EQ(crawl_s(off, 40), crawl_s(off, 80));
+  ClutchModelParams turbulent = p;
+  turbulent.k1_fill = turbulent.k1_drain = 0;
+  EXPECT_EQ(crawl_s(turbulent, 40), crawl_s(turbulent, 80));
 }

@@ -141,6 +141,7 @@ def test_controller_config_takes_units(tmp_path):
     ("[adapter]\nk_prior = \"5 psi\"\n", "'psi' is a pressure (Pa), but adapter.k_prior is a time (s)"),
     ("[adapter]\nmax_step = 0\n", "adapter.max_step must be positive"),
     ("[adapter]\nidentify_f0 = \"yes\"\n", "adapter.identify_f0 must be true or false"),
+    ("[model]\nlaminar_visc_exponent = 3\n", "model.laminar_visc_exponent must be from 0 to 2"),
     ("[loops]\ntorque_pi_waits_for_contact = true\n", 'loops.torque_pi_waits_for_contact must be "never", "after_approach" or "always"'),
     ("[loops]\ntorque_pi_waits_for_contact = \"sometimes\"\n", "loops.torque_pi_waits_for_contact must be"),
     ("[shaper]\nboost_cap_from_approach = \"on\"\n", "shaper.boost_cap_from_approach must be true or false"),

@@ -7,7 +7,11 @@
 //   Region 2 (2.13): P = (F0 - K x) / A
 //   Region 3 (2.14): P = (F0 + K_is x_free - (K + K_is) x) / A,  x <= x_free
 //   Regions 2-3:     dP = u - P (2.8),  Q = K1 dP + K2 sqrt(dP) (2.9), with separate
-//                    fill and drain coefficients (ball-check valve), dx/dt = -Q / A (2.10)
+//                    fill and drain coefficients (ball-check valve), dx/dt = -Q / A (2.10);
+//                    K1, the laminar (Hagen-Poiseuille) part, scales with the oil's
+//                    fluidity: K1(T) = K1 (mu(T_ref) / mu(T))^laminar_visc_exponent, K2
+//                    (the orifice's turbulent part) does not (beyond the thesis, which
+//                    ran at one temperature; K1 is stated, adapted and stored at T_ref)
 //   Region 4 (2.11): P/u = exp(-T_d s) / (1 + T_p s) once the piston is at the plates
 //   4 -> 3:          when the Region-4 pressure falls below the Region-3 bound (2.7),
 //                    with a first-order low-pass on the output pressure so it does not
@@ -40,6 +44,8 @@ struct ClutchModelParams {
   double region1_ref_temp_c = 80;
   double region1_visc_exponent = 0.37;  // T1 ~ viscosity^exponent
   double viscosity_b_k = 3200;    // Andrade constant of the oil
+  // K1 ~ (1 / viscosity)^this; 0: the flow as at the reference temperature whatever the oil.
+  double laminar_visc_exponent = 1.0;
   double fill_start_pa = 50e3;    // a command above this starts a fill (Region 1)
   // Region 4 and the VFS
   double delay_s = 0.005;         // T_d
@@ -71,6 +77,8 @@ double model_pressure_pa(const ClutchModelParams& p, double x_m);
 // The estimated stroke pressure, (2.6): what the piston needs to leave its rest.
 double model_stroke_pressure_pa(const ClutchModelParams& p);
 double region1_duration_s(const ClutchModelParams& p, double oil_temp_c);
+// K1's factor at this oil temperature: (mu(T_ref) / mu(T))^laminar_visc_exponent, 1 at T_ref.
+double laminar_k1_scale(const ClutchModelParams& p, double oil_temp_c);
 
 EstimatorState initial_estimator_state(const ClutchModelParams& p, double t_s);
 // One control tick of length dt with pressure command u (Pa, before the VFS delay).
