@@ -283,7 +283,7 @@ def baseline_settings(settings: dict) -> str:
 def pi_wait_name(value) -> str:
     """The torque PI's wait as campaign_run records it: a name, or (runs before session 13)
     true / false, which meant "always" / "never"."""
-    return {True: "always", False: "never"}.get(value, value) if isinstance(value, bool) else str(value)
+    return ("always" if value else "never") if isinstance(value, bool) else str(value)
 
 
 def settings_line(settings: dict | None, tool_args: list[str]) -> str:

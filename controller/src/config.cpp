@@ -145,9 +145,9 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
   }
   if (p.model.x_free_m >= p.model.x_max_m) throw std::runtime_error(fmt::format("{}: model.x_free must be less than model.x_max", path));
   if (!(a.max_step > 0)) throw std::runtime_error(fmt::format("{}: adapter.max_step must be positive", path));
-  // The phases' ramps divide by their durations.
   if (!(p.model.laminar_visc_exponent >= 0 && p.model.laminar_visc_exponent <= 2))
     throw std::runtime_error(fmt::format("{}: model.laminar_visc_exponent must be from 0 to 2", path));
+  // The phases' ramps divide by their durations.
   if (!(p.loops.torque_phase_s > 0)) throw std::runtime_error(fmt::format("{}: loops.torque_phase must be positive", path));
   if (!(p.loops.ofg_margin >= 1.0))  // below 1 the off-going clutch slips while it must still hold: a flare
     throw std::runtime_error(fmt::format("{}: loops.ofg_margin must be at least 1", path));

@@ -14,7 +14,7 @@ double flow_m3ps(const ClutchModelParams& p, double dp, double k1_scale) {
   return -(k1_scale * p.k1_drain * -dp + p.k2_drain * sqrt_reg(-dp, p.sqrt_transition_pa));
 }
 
-// mu(T) / mu(T_ref) by Andrade's law (> 1 when cold), the oil's model of Region 1's T1.
+// mu(T) / mu(T_ref) by Andrade's law (> 1 when cold): Region 1's T1 and the laminar K1 follow it.
 double viscosity_ratio(const ClutchModelParams& p, double oil_temp_c) {
   const double t = oil_temp_c + 273.15, t_ref = p.region1_ref_temp_c + 273.15;
   return std::exp(p.viscosity_b_k * (1.0 / t - 1.0 / t_ref));
@@ -39,7 +39,7 @@ double region1_duration_s(const ClutchModelParams& p, double oil_temp_c) {
 }
 
 double laminar_k1_scale(const ClutchModelParams& p, double oil_temp_c) {
-  return p.laminar_visc_exponent == 0 ? 1.0 : std::pow(viscosity_ratio(p, oil_temp_c), -p.laminar_visc_exponent);
+  return std::pow(viscosity_ratio(p, oil_temp_c), -p.laminar_visc_exponent);  // pow(x, 0) is 1: exponent 0 is off
 }
 
 EstimatorState initial_estimator_state(const ClutchModelParams& p, double t_s) {
