@@ -106,6 +106,7 @@ std::vector<Key> table(PlantParams& p) {
   t.push_back({"sequence", "settle", Dim::kTime, &q.settle_s});
   t.push_back({"sequence", "reset", Dim::kTime, &q.reset_s});
   t.push_back({"sequence", "shift_timeout", Dim::kTime, &q.shift_timeout_s});
+  t.push_back({"sequence", "oil_temperatures", Dim::kTemperature, &q.oil_temperatures_c});
   t.push_back({"plant", "tick", Dim::kTime, &p.tick_s});
   t.push_back({"plant", "frame_period", Dim::kTime, &p.frame_period_s});
   return t;

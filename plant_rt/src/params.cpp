@@ -1,5 +1,6 @@
 #include "clutch_hil/plant/params.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -111,10 +112,21 @@ void validate(const PlantParams& p) {
   positive(p.sequence.settle_s, "sequence.settle");
   positive(p.sequence.reset_s, "sequence.reset");
   positive(p.sequence.shift_timeout_s, "sequence.shift_timeout");
+  for (size_t i = 0; i < p.sequence.oil_temperatures_c.size(); ++i) {
+    const double t = p.sequence.oil_temperatures_c[i];
+    require(std::isfinite(t) && t > -40 && t < 160,
+            fmt::format("sequence.oil_temperatures[{}] must be in (-40, 160) degC (got {})", i, t));
+  }
   positive(p.tick_s, "tick");
   positive(p.frame_period_s, "frame_period");
   const double ratio = p.frame_period_s / p.tick_s;
   require(std::abs(ratio - std::round(ratio)) < 1e-9 && ratio >= 1, "frame_period must be a whole number of ticks");
+}
+
+double oil_temperature_of_repetition_c(const PlantParams& p, int index) {
+  const auto& list = p.sequence.oil_temperatures_c;
+  if (list.empty()) return p.oil.temperature_c;
+  return list[static_cast<size_t>(std::max(index, 0)) % list.size()];
 }
 
 double stroke_pressure_low_pa(const ClutchParams& c) { return (c.f0_n - c.k_return_npm * c.x_max_m) / c.area_m2; }

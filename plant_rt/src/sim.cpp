@@ -7,6 +7,10 @@ namespace clutch_hil::plant {
 
 PlantSim::PlantSim(const PlantParams& params, uint64_t seed) : p_(params), rng_(seed) {
   validate(p_);
+  // p_.oil is the oil of the shift in progress: the hydraulics, the frames and the truth
+  // read it from there.
+  p_.oil.temperature_c = oil_temperature_of_repetition_c(p_, 0);
+  shift_.oil_temperature_c = p_.oil.temperature_c;
   const State scales = state_scales(p_);
   std::vector<double> abs_tol(scales.begin(), scales.end());
   for (double& a : abs_tol) a *= p_.integrator.abs_tol_scale;
@@ -210,6 +214,8 @@ void PlantSim::step() {
         phase_ = SequencePhase::kDone;
       } else {
         phase_ = SequencePhase::kResetting;
+        p_.oil.temperature_c = oil_temperature_of_repetition_c(p_, next);
+        shift_.oil_temperature_c = p_.oil.temperature_c;
         reset_vehicle();
       }
     }

@@ -65,6 +65,46 @@ TEST(OilTemperature, ColdOilLengthensRegion1) {
   EXPECT_GT(r1_cold, 1.2 * r1_hot);
 }
 
+// sequence.oil_temperatures: each repetition at its entry, in turn; the status frame, the truth
+// and the physics (the laminar flow, the line fill) all at that repetition's oil.
+TEST(OilTemperature, EachRepetitionRunsAtItsScheduledTemperature) {
+  const Profile prof = Profile::load(profile_path("baseline.csv"));
+  PlantParams p;
+  p.sequence.repetitions = 4;
+  p.sequence.oil_temperatures_c = {50, 80, 65};
+  PlantSim sim(p, 7);
+  std::vector<double> sent_c(4, -1);  // the oil while each shift drove
+  play_profile(sim, prof, [&] {
+    if (sim.phase() != SequencePhase::kDriving) return;
+    const double t = sim.params().oil.temperature_c;  // what the status frame sends
+    double& seen = sent_c.at(static_cast<size_t>(sim.current_shift().index));
+    if (seen >= 0) {
+      EXPECT_EQ(seen, t) << "the oil changed within a shift";
+    }
+    seen = t;
+  });
+  const auto& shifts = sim.finished_shifts();
+  ASSERT_EQ(shifts.size(), 4u);
+  const std::vector<double> expected{50, 80, 65, 50};  // the list cycles
+  std::vector<double> fill_ms;
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_DOUBLE_EQ(shifts[i].oil_temperature_c, expected[i]) << i;
+    EXPECT_DOUBLE_EQ(sent_c[i], expected[i]) << i;
+    fill_ms.push_back((shifts[i].t23_s - shifts[i].start_s) * 1e3);
+  }
+  std::printf("fill (start to t23) at 50 / 80 / 65 / 50 degC: %.1f / %.1f / %.1f / %.1f ms\n", fill_ms[0], fill_ms[1],
+              fill_ms[2], fill_ms[3]);
+  // Colder oil flows slower under the same command: a later contact, in the order of the
+  // temperatures, and the same at the same temperature (the reset restores the vehicle).
+  EXPECT_GT(fill_ms[0], fill_ms[2] + 2.0);
+  EXPECT_GT(fill_ms[2], fill_ms[1] + 2.0);
+  EXPECT_NEAR(fill_ms[3], fill_ms[0], 1.0);
+  // Without a list the sequence keeps oil.temperature.
+  PlantParams constant;
+  constant.oil.temperature_c = 65;
+  EXPECT_DOUBLE_EQ(oil_temperature_of_repetition_c(constant, 3), 65);
+}
+
 TEST(SpeedSensor, MeasuresASteadySpeedWithinTheToothError) {
   SensorParams p;
   std::mt19937_64 rng(3);

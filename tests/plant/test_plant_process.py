@@ -34,6 +34,9 @@ def write(tmp_path, name, text):
     ("[onc]\nk1_fill = \"3 mm\"\n", "onc.k1_fill takes no unit"),
     ("[sequence]\nrepetitions = 2.5\n", "sequence.repetitions must be an integer"),
     ("[nosuch]\nx = 1\n", "unknown key 'nosuch.x'"),
+    ("[sequence]\noil_temperatures = [\"60 degC\", 200.0]\n", "sequence.oil_temperatures[1] must be in (-40, 160) degC"),
+    ("[sequence]\noil_temperatures = [\"60 kPa\"]\n", "sequence.oil_temperatures is a temperature (degC)"),
+    ("[sequence]\noil_temperatures = 60.0\n", "sequence.oil_temperatures must be an array"),
     ("[onc\nx = 1\n", "bad.toml:1"),
 ])
 def test_bad_config_is_refused_naming_the_key(tmp_path, text, message):
@@ -44,9 +47,11 @@ def test_bad_config_is_refused_naming_the_key(tmp_path, text, message):
 
 
 def test_effective_config_round_trips(tmp_path):
-    cfg = write(tmp_path, "c.toml", "[onc]\nx_max = \"2.2 mm\"\nk_iso = \"1.1 kN/m\"\n[oil]\ntemperature = \"20 degC\"\n")
+    cfg = write(tmp_path, "c.toml", "[onc]\nx_max = \"2.2 mm\"\nk_iso = \"1.1 kN/m\"\n[oil]\ntemperature = \"20 degC\"\n"
+                "[sequence]\noil_temperatures = [\"50 degC\", 80.0]\n")
     dump = subprocess.run([PLANT, "--config", cfg, "--print-config"], capture_output=True, text=True, check=True).stdout
     assert "x_max = 0.0022  # m" in dump and "k_iso = 1100.0  # N/m" in dump and "temperature = 20.0  # degC" in dump
+    assert "oil_temperatures = [50, 80]  # degC" in dump
     again = write(tmp_path, "again.toml", dump)
     dump2 = subprocess.run([PLANT, "--config", again, "--print-config"], capture_output=True, text=True, check=True).stdout
     assert dump2 == dump

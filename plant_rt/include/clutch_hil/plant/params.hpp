@@ -111,6 +111,10 @@ struct SequenceParams {
   double settle_s = 0.6;               // after the on-coming clutch locks up
   double reset_s = 0.2;                // bench reset (SequenceReset = 1)
   double shift_timeout_s = 6.0;        // a reset is forced if no shift completes by then
+  // Oil temperature of each repetition, degC, in turn (repetition i runs at entry i mod n);
+  // empty: oil.temperature throughout. The bench's stand-in for shifts spread over a
+  // warm-up or over the day: the oil is set during the reset, where nothing flows.
+  std::vector<double> oil_temperatures_c;
 };
 
 struct PlantParams {
@@ -130,6 +134,9 @@ struct PlantParams {
 // Throws std::invalid_argument naming the first parameter that is out of its physical
 // range or inconsistent with another (x_free >= x_max, a negative mass, ...).
 void validate(const PlantParams& p);
+
+// The oil temperature of repetition `index` (sequence.oil_temperatures_c), degC.
+double oil_temperature_of_repetition_c(const PlantParams& p, int index);
 
 // Quasi-static stroke-pressure bounds of the thesis, (2.6) and (2.7), in Pa.
 double stroke_pressure_low_pa(const ClutchParams& c);

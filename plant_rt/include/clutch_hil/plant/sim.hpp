@@ -24,6 +24,7 @@ struct ShiftTruth {
   double lockup_s = -1;     // ONC locked (end of the inertia phase)
   double ofg_release_s = -1;// OFG broke away (start of the inertia phase)
   bool timed_out = false;
+  double oil_temperature_c = 80;  // the oil's through this shift (sequence.oil_temperatures)
 };
 
 struct SensorReadings {
