@@ -1,5 +1,6 @@
 #include "clutch_hil/controller/adapter.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "clutch_hil/controller/bvls.hpp"
@@ -72,6 +73,56 @@ ClutchModelParams with_theta0(const AdapterState& a, const ClutchModelParams& m)
   ClutchModelParams out = m;
   apply_theta0(a, out);
   return out;
+}
+
+// The window's shifts grouped by oil temperature: sorted, a new group where a shift is more
+// than `width_c` warmer than its group's coldest. One group when width_c <= 0.
+std::vector<std::vector<size_t>> temperature_groups(const std::vector<WindowShift>& w, double width_c) {
+  std::vector<size_t> order(w.size());
+  for (size_t i = 0; i < w.size(); ++i) order[i] = i;
+  if (width_c <= 0) return {order};
+  std::stable_sort(order.begin(), order.end(), [&](size_t i, size_t j) { return w[i].oil_temp_c < w[j].oil_temp_c; });
+  std::vector<std::vector<size_t>> groups;
+  for (size_t i : order) {
+    if (groups.empty() || w[i].oil_temp_c - w[groups.back().front()].oil_temp_c > width_c) groups.emplace_back();
+    groups.back().push_back(i);
+  }
+  return groups;
+}
+
+// A temperature group's rows of the stacked step: its mean error at `m` and the mean of its
+// shifts' finite-difference Jacobians, both scaled by sqrt(its share of the window), so
+// that the stacked squared norm is the share-weighted sum of the groups' squared errors.
+struct GroupRows {
+  Eigen::Matrix<double, 2, 3> j;
+  Eigen::Vector2d e;
+};
+GroupRows group_rows(const std::vector<WindowShift>& w, const std::vector<size_t>& g, const AdapterState& a,
+                     const ClutchModelParams& m, double fd_step) {
+  GroupRows r{Eigen::Matrix<double, 2, 3>::Zero(), Eigen::Vector2d::Zero()};
+  const ClutchModelParams mt = with_theta0(a, m);
+  for (size_t i : g) {
+    r.e += model_event_times(w[i].cmd_pa, w[i].dt_s, w[i].oil_temp_c, mt) - w[i].t_detected_s;
+    r.j += finite_difference_jacobian(w[i].cmd_pa, w[i].dt_s, w[i].oil_temp_c, a, m, fd_step);
+  }
+  const double n = static_cast<double>(g.size());
+  const double weight = std::sqrt(n / static_cast<double>(w.size()));
+  r.e *= weight / n;
+  r.j *= weight / n;
+  return r;
+}
+
+// The share-weighted sum of the groups' squared mean errors at `m` (the stacked objective).
+double grouped_cost(const std::vector<WindowShift>& w, const std::vector<std::vector<size_t>>& groups,
+                    const ClutchModelParams& m) {
+  double c = 0;
+  for (const auto& g : groups) {
+    Eigen::Vector2d e = Eigen::Vector2d::Zero();
+    for (size_t i : g) e += model_event_times(w[i].cmd_pa, w[i].dt_s, w[i].oil_temp_c, m) - w[i].t_detected_s;
+    const double n = static_cast<double>(g.size());
+    c += (e / n).squaredNorm() * n / static_cast<double>(w.size());
+  }
+  return c;
 }
 // log(K_i / K_ref,i): what the K prior's row i weighs.
 double log_k_over_ref(const AdapterState& a, const AdapterParams& p, int i) {
@@ -147,11 +198,24 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
     // identified.
     const bool identified = p.identify_f0 && a.f0_identified;
     const bool prior = identified && p.f0_prior_s > 0;
-    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(5 + (prior ? 1 : 0) + (k_prior ? 2 : 0), 3);
-    A.topRows(2) = a.jac.j;
-    A.middleRows(2, 3) = std::sqrt(p.damping) * Eigen::Matrix3d::Identity();
+    // The timing rows: the window's mean error with the learned Jacobian, or, with shifts at
+    // more than one oil temperature, each group's with its own.
+    const auto groups = windowed ? temperature_groups(a.window, p.temperature_group_c) : std::vector<std::vector<size_t>>{};
+    const bool grouped = groups.size() >= 2;
+    const Eigen::Index timing = grouped ? static_cast<Eigen::Index>(2 * groups.size()) : 2;
+    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(timing + 3 + (prior ? 1 : 0) + (k_prior ? 2 : 0), 3);
     Eigen::VectorXd b = Eigen::VectorXd::Zero(A.rows());
-    b.head(2) = -e;
+    if (grouped) {
+      for (size_t k = 0; k < groups.size(); ++k) {
+        const GroupRows g = group_rows(a.window, groups[k], a, m, p.fd_step);
+        A.middleRows(static_cast<Eigen::Index>(2 * k), 2) = g.j;
+        b.segment(static_cast<Eigen::Index>(2 * k), 2) = -g.e;
+      }
+    } else {
+      A.topRows(2) = a.jac.j;
+      b.head(2) = -e;
+    }
+    A.middleRows(timing, 3) = std::sqrt(p.damping) * Eigen::Matrix3d::Identity();
     if (k_prior) {
       // k_prior_s * log(K (u + du) / K_ref), linearised in du.
       const Eigen::Index r0 = A.rows() - 2;
@@ -163,8 +227,8 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
     // The identified F0 as a third measurement: a row weighing its relative error against
     // the timing errors (f0_prior_s seconds per unit).
     if (prior) {
-      A(5, 2) = p.f0_prior_s;
-      b[5] = -p.f0_prior_s * (a.u[2] - a.f0_identified_u);
+      A(timing + 3, 2) = p.f0_prior_s;
+      b[timing + 3] = -p.f0_prior_s * (a.u[2] - a.f0_identified_u);
     }
     Eigen::VectorXd lo(3), hi(3);
     for (int i = 0; i < 3; ++i) {
@@ -186,9 +250,10 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
         // window's, or this shift's) and the K prior.
         auto cost = [&](const AdapterState& s) {
           const ClutchModelParams ms = with_theta0(s, m);
-          double c = (windowed ? window_error(a.window, ms)
-                               : Eigen::Vector2d(model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, ms) - t_meas))
-                         .squaredNorm();
+          double c = grouped ? grouped_cost(a.window, groups, ms)
+                             : (windowed ? window_error(a.window, ms)
+                                         : Eigen::Vector2d(model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, ms) - t_meas))
+                                   .squaredNorm();
           for (int i = 0; i < 2 && k_prior; ++i) c += std::pow(p.k_prior_s * log_k_over_ref(s, p, i), 2);
           return c;
         };

@@ -223,3 +223,61 @@ TEST(Adapter, TheKPriorSettlesRunsFromDifferentStartsAtOnePoint) {
   EXPECT_LT(prior_range, free_range / 3);
   EXPECT_LT(prior_ms, 2.0);
 }
+
+// At one oil temperature the two times leave K1 against K2 to the prior; the model's K1
+// follows the oil's fluidity and K2 does not, so shifts at 80, 95 and 110 degC pin the split.
+// The "true" clutch has the calibration's times at 80 degC nearly (K1 x 0.7, K2 x 1.2, as the
+// plant's against the calibration) but another split. With the window's shifts fitted per
+// temperature group, runs from four starts settle at the true split within the campaign's 30
+// shifts; the one mean error comes near on this noise-free data (the window's mix of
+// temperatures changes shift to shift), but stops ~2 % off with its times ~2 ms out.
+TEST(Adapter, ShiftsAtSeveralOilTemperaturesTellK1FromK2) {
+  const ClutchModelParams calib;
+  ClutchModelParams truth = calib;
+  truth.k1_fill *= 0.7;
+  truth.k2_fill *= 1.2;
+  // A boost the contact comes after at every temperature here: where the boost ends about
+  // at the contact (the 100 ms of baseline_commands at 95 degC), t23 jumps between the
+  // boost's and the stroke pressure's crawl as K moves, and no step the line search tries
+  // is better: the 2.0 / 0.5 start stalled 17 ms off.
+  std::vector<double> cmd;
+  for (double t = 0; t < 1.2; t += 0.002) cmd.push_back(t < 0.08 ? 600e3 : t < 0.3 ? 140e3 + 1e5 * t : 160e3 + 9e5 * (t - 0.3));
+  const std::vector<double> temps{80, 95, 110};
+  struct Result {
+    double k_worst = 0, worst_ms = 0;  // the worst start's |log(K / K_true)| (K1 or K2), time error
+  };
+  auto run = [&](double group_c, int shifts) {
+    Result r;
+    for (auto [k1, k2] : {std::pair{0.5, 0.5}, {0.5, 2.0}, {2.0, 0.5}, {2.0, 2.0}}) {
+      AdapterParams p;
+      p.identify_f0 = false;
+      p.lo[2] = p.hi[2] = 1.0;  // F0 known here: the split is the question
+      p.temperature_group_c = group_c;
+      ClutchModelParams m = calib;
+      AdapterState a = initial_adapter_state(calib);
+      a.u = Eigen::Vector3d(k1, k2, 1.0);
+      apply_theta0(a, m);
+      for (int s = 0; s < shifts; ++s) {
+        const double t = temps[static_cast<size_t>(s) % temps.size()];
+        ShiftEvidence ev;
+        ev.cmd_pa = cmd;
+        ev.oil_temp_c = t;
+        ev.e = model_event_times(cmd, 0.002, t, m) - model_event_times(cmd, 0.002, t, truth);
+        a = adapter_update(a, ev, m, p);
+      }
+      r.k_worst = std::max({r.k_worst, std::abs(std::log(m.k1_fill / truth.k1_fill)),
+                            std::abs(std::log(m.k2_fill / truth.k2_fill))});
+      for (double t : temps)
+        r.worst_ms = std::max(r.worst_ms, 1e3 * (model_event_times(cmd, 0.002, t, m) -
+                                                 model_event_times(cmd, 0.002, t, truth)).cwiseAbs().maxCoeff());
+    }
+    return r;
+  };
+  const Result one = run(0, 30), grouped = run(5, 30);
+  std::printf("oil at 80/95/110 degC, 4 starts, 30 shifts: worst K off the truth, worst time error: one mean %.1f %%, "
+              "%.2f ms | per temperature %.1f %%, %.2f ms\n",
+              100 * std::expm1(one.k_worst), one.worst_ms, 100 * std::expm1(grouped.k_worst), grouped.worst_ms);
+  EXPECT_LT(grouped.k_worst, std::log(1.05));
+  EXPECT_LT(grouped.worst_ms, 1.0);
+  EXPECT_GT(one.worst_ms, 2 * grouped.worst_ms);
+}

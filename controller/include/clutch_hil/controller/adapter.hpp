@@ -68,6 +68,15 @@ struct AdapterParams {
   // 20/25); 10 ms/unit and more still do (x_max +10 % 19/25 at 10, 12/25 at 20).
   double k_prior_s = 0.005;
   Eigen::Vector2d k_ref{0, 0};           // K1, K2 the prior pulls toward; 0: the state's calibration
+  // Beyond the thesis: at one oil temperature the two times cannot tell K1 from K2 (the weak
+  // direction above), but the model's K1 follows the oil's fluidity and K2 does not
+  // (estimator.hpp), so shifts at different temperatures weigh them differently. With the
+  // window holding shifts more than `temperature_group_c` apart, the step fits each
+  // temperature group's mean error with that group's own Jacobian (finite differences of
+  // the model on its shifts), rows weighted by the group's share of the window, instead of
+  // the window's one mean error: the split the groups agree on. 0: the one mean always.
+  // A window at one temperature is one group: the step is the one-mean step, to the bit.
+  double temperature_group_c = 5.0;
 };
 
 // One shift kept for the window: its commands and its detected times (s from the fill start).
