@@ -73,6 +73,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"adapter", "damping", Dim::kDimensionless, &a.damping},    // lambda of (3.26), s^2 per unit^2
       {"adapter", "max_step", Dim::kDimensionless, &a.max_step},  // per update, relative
       {"adapter", "k_prior", Dim::kTime, &a.k_prior_s},           // s per unit of log K; 0: none
+      {"adapter", "temperature_group", Dim::kTemperature, &a.temperature_group_c},  // degC apart; 0: one mean
   };
   for (const auto& [section, node] : root) {
     const toml::table* t = node.as_table();
@@ -111,6 +112,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
                    : s == "detector" && k == "t34_from_breakaway" ? &p.t34_from_breakaway
                    : s == "adapter" && k == "identify_f0"         ? &a.identify_f0
                    : s == "shaper" && k == "boost_cap_from_approach" ? &p.shaper.boost_cap_from_approach
+                   : s == "shaper" && k == "cap_follows_temperature" ? &p.shaper.cap_follows_temperature
                                                                    : nullptr;
       if (flag) {
         if (!value.is_boolean()) throw std::runtime_error(fmt::format("{}:{}: {}.{} must be true or false", path, line, s, k));

@@ -42,6 +42,10 @@ double laminar_k1_scale(const ClutchModelParams& p, double oil_temp_c) {
   return std::pow(viscosity_ratio(p, oil_temp_c), -p.laminar_visc_exponent);  // pow(x, 0) is 1: exponent 0 is off
 }
 
+double model_flow_m3ps(const ClutchModelParams& p, double dp_pa, double oil_temp_c) {
+  return flow_m3ps(p, dp_pa, laminar_k1_scale(p, oil_temp_c));
+}
+
 EstimatorState initial_estimator_state(const ClutchModelParams& p, double t_s) {
   EstimatorState s;
   s.x_m = p.x_max_m;

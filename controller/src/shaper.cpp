@@ -6,10 +6,27 @@
 
 namespace clutch_hil::controller {
 
-ShaperState shaper_start(double t_s) {
+ShaperState shaper_start(double t_s, double oil_temp_c, const ClutchModelParams& model, const ShaperParams& p,
+                         double dt_s) {
   ShaperState s;
   s.start_s = t_s;
+  s.oil_temp_c = oil_temp_c;
+  s.cap_scale = p.adaptive ? boost_cap_temperature_scale(model, p, oil_temp_c, dt_s) : 1.0;
   return s;
+}
+
+double model_boost_contact_s(const ClutchModelParams& model, const ShaperParams& p, double oil_temp_c, double dt_s) {
+  EstimatorState e = initial_estimator_state(model, 0);
+  const auto ticks = static_cast<int>(std::ceil(p.boost_max_s / dt_s));
+  for (int k = 0; k < ticks && e.t23_s < 0; ++k) e = estimator_step(e, p.boost_pa, oil_temp_c, dt_s, model);
+  return e.t23_s >= 0 ? e.t23_s - e.fill_start_s : -1.0;
+}
+
+double boost_cap_temperature_scale(const ClutchModelParams& model, const ShaperParams& p, double oil_temp_c, double dt_s) {
+  if (!p.cap_follows_temperature || oil_temp_c == model.region1_ref_temp_c) return 1.0;
+  const double here = model_boost_contact_s(model, p, oil_temp_c, dt_s);
+  const double ref = model_boost_contact_s(model, p, model.region1_ref_temp_c, dt_s);
+  return here > 0 && ref > 0 ? here / ref : 1.0;
 }
 
 double estimated_stroke_pressure_pa(const ClutchModelParams& m) { return model_pressure_pa(m, m.x_free_m); }
@@ -25,7 +42,7 @@ double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchMod
               ? est.region >= 2 && est.x_m <= model.x_free_m + p.boost_end_x_fraction * (model.x_max_m - model.x_free_m)
               : est.region >= 2 && est.p_pa >= estimated_stroke_pressure_pa(model) - th.eps_s_pa;
       const bool learned_cap = th.boost_cap_s > 0;
-      const double cap = learned_cap ? th.boost_cap_s : p.first_boost_cap_s;
+      const double cap = (learned_cap ? th.boost_cap_s : p.first_boost_cap_s) * s.cap_scale;
       const bool capped = p.learn_boost_cap && cap > 0 && t - s.start_s >= cap;
       end = lower || capacity || t - s.start_s >= p.boost_max_s || capped;
       s.approach = capped && !learned_cap && !lower && !capacity && p.approach_pa > 0;
@@ -76,11 +93,10 @@ Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, con
   return n;
 }
 
-double boost_to_approach_flow_ratio(const ClutchModelParams& model, const ShaperParams& p) {
+double boost_to_approach_flow_ratio(const ClutchModelParams& model, const ShaperParams& p, double oil_temp_c) {
   const double ps = estimated_stroke_pressure_pa(model);
-  const auto fill_flow = [&](double dp) { return model.k1_fill * dp + model.k2_fill * std::sqrt(dp); };
   if (p.approach_pa <= ps || p.boost_pa <= p.approach_pa) return 1.0;
-  return fill_flow(p.boost_pa - ps) / fill_flow(p.approach_pa - ps);
+  return model_flow_m3ps(model, p.boost_pa - ps, oil_temp_c) / model_flow_m3ps(model, p.approach_pa - ps, oil_temp_c);
 }
 
 Theta1 learn_boost_cap(const Theta1& th, std::vector<double>& samples, const ShaperState& s, double t23_s,
@@ -93,9 +109,9 @@ Theta1 learn_boost_cap(const Theta1& th, std::vector<double>& samples, const Sha
   double sample_s = t23_s;
   if (p.boost_cap_from_approach && s.approach && !s.overdue && s.boost_end_s >= 0) {
     const double at_chamber_s = s.boost_end_s - s.start_s + model.delay_s;
-    if (t23_s > at_chamber_s) sample_s = at_chamber_s + (t23_s - at_chamber_s) / boost_to_approach_flow_ratio(model, p);
+    if (t23_s > at_chamber_s) sample_s = at_chamber_s + (t23_s - at_chamber_s) / boost_to_approach_flow_ratio(model, p, s.oil_temp_c);
   }
-  samples.push_back(sample_s);
+  samples.push_back(sample_s / s.cap_scale);
   while (static_cast<int>(samples.size()) > std::max(1, p.boost_cap_shifts)) samples.erase(samples.begin());
   std::vector<double> v = samples;
   std::sort(v.begin(), v.end());

@@ -326,7 +326,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.phase = Phase::kBoost;
         s.phase_start_s = in.t_s;
         s.armed = false;
-        s.shaper = shaper_start(in.t_s);
+        s.shaper = shaper_start(in.t_s, in.oil_temp_c, p.model, p.shaper, p.dt_s);
         detector_reset(s.detector);
         s.torque_pi = Pi{};
         s.ratio_pi = Pi{};

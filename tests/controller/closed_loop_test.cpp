@@ -739,3 +739,51 @@ TEST(ClosedLoop, TheModelsFlowFollowsTheOilTemperature) {
   const double flat = model_error_s(0), scaled = model_error_s(1);
   EXPECT_LT(scaled, 0.7 * flat);
 }
+
+// Shifts in oil at 80, 95 and 110 degC in turn (the plant's sequence.oil_temperatures), from
+// the calibration with learning. With the boost caps referred to the reference temperature
+// (shaper.hpp, cap_follows_temperature) and the adapter's window fitted per temperature
+// (adapter.hpp, temperature_group_c) no fill goes overdue and the model follows the plant at
+// every temperature; with both off, the caps learned in hot oil end the 80 degC boosts short
+// of their contacts (overdue fills) and the one mean error leaves the split where the
+// calibration had it, the model's times off at the hot end.
+TEST(ClosedLoop, ShiftsAcrossOilTemperaturesKeepTheFillsAndTheModelRight) {
+  struct Run {
+    int overdue = 0;
+    double model_ms = 0;  // mean |model - truth| of t23 and t34 over the later shifts
+  };
+  auto run = [](bool follow) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.repetitions = 24;
+    cfg.plant.sequence.oil_temperatures_c = {80, 95, 110};
+    cfg.controller.shaper.cap_follows_temperature = follow;
+    controller::AdapterParams ap;
+    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
+    ap.temperature_group_c = follow ? 5.0 : 0.0;
+    cfg.after_shift = harness::learning_hook(ap);
+    const auto r = harness::run_closed_loop(cfg);
+    EXPECT_EQ(r.shifts.size(), 24u);
+    Run out;
+    int n = 0;
+    for (const auto& s : r.shifts) {
+      const auto& m = s.summary;
+      EXPECT_FALSE(m.aborted) << m.abort_reason;
+      EXPECT_DOUBLE_EQ(m.oil_temp_c, s.truth.oil_temperature_c);  // the bus carried each shift's oil
+      if (m.index < 3) continue;  // the first pass through the temperatures
+      out.overdue += m.fill_overdue ? 1 : 0;
+      if (m.index < 9) continue;
+      out.model_ms += 1e3 * (std::abs(m.start_s + m.t23_hat_s - s.truth.t23_s) + std::abs(m.start_s + m.t34_hat_s - s.truth.t34_s));
+      n += 2;
+    }
+    out.model_ms /= n;
+    std::printf("oil 80/95/110 degC, caps and adapter %s the temperature: %d overdue fills after the first three, "
+                "model t23/t34 against the plant's %.1f ms (mean |error|, shifts 9-23)\n",
+                follow ? "following" : "not following", out.overdue, out.model_ms);
+    return out;
+  };
+  const Run follows = run(true), flat = run(false);
+  EXPECT_EQ(follows.overdue, 0);
+  EXPECT_GE(flat.overdue, 3);
+  EXPECT_LT(follows.model_ms, 4.0);
+  EXPECT_LT(follows.model_ms, 0.5 * flat.model_ms);
+}

@@ -1,11 +1,13 @@
 // The shaper's learned boost cap (shaper.hpp): the median of the last detected contacts,
-// less a lead, and the boost ending there although the model would boost on.
+// less a lead, and the boost ending there although the model would boost on; the caps at
+// other oil temperatures.
 #include "clutch_hil/controller/shaper.hpp"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "clutch_hil/controller/estimator.hpp"
 
@@ -20,10 +22,14 @@ ClutchModelParams model_scaled(double k) {
   return m;
 }
 
+// A fill starting at 0 with the oil at the model's reference temperature (80 degC), where
+// the caps' temperature factor is 1 whatever the model.
+ShaperState start_at_reference() { return shaper_start(0, 80, ClutchModelParams{}, ShaperParams{}, 0.002); }
+
 // A finished fill whose boost ended at boost_end_s (from its start at 0), by the model's
 // lower limit or not (a cap).
 ShaperState fill_ended_at(double boost_end_s, bool by_model) {
-  ShaperState s = shaper_start(0);
+  ShaperState s = start_at_reference();
   s.stage = ShaperStage::kDone;
   s.boost_end_s = boost_end_s;
   s.model_ended = by_model;
@@ -93,14 +99,15 @@ TEST(Shaper, AContactUnderTheFirstFillsApproachTeachesTheBoostsContact) {
   const double ps = estimated_stroke_pressure_pa(model);
   const auto q = [&](double dp) { return model.k1_fill * dp + model.k2_fill * std::sqrt(dp); };
   const double r = q(p.boost_pa - ps) / q(p.approach_pa - ps);
-  EXPECT_NEAR(boost_to_approach_flow_ratio(model, p), r, 1e-12);
+  // The estimator's flow law, whose sqrt is regularised below 500 Pa (0.3 % at 90 kPa).
+  EXPECT_NEAR(boost_to_approach_flow_ratio(model, p, 80), r, 0.005 * r);
   EXPECT_GT(r, 2.0);
   EXPECT_LT(r, 5.0);
   // Its split decides it, not its scale: K2 alone gives sqrt of the drops' ratio.
-  EXPECT_NEAR(boost_to_approach_flow_ratio(model_scaled(0.5), p), r, 1e-12);
+  EXPECT_NEAR(boost_to_approach_flow_ratio(model_scaled(0.5), p, 80), boost_to_approach_flow_ratio(model, p, 80), 1e-12);
   ClutchModelParams k2_only = model;
   k2_only.k1_fill = 0;
-  EXPECT_NEAR(boost_to_approach_flow_ratio(k2_only, p), std::sqrt((p.boost_pa - ps) / (p.approach_pa - ps)), 1e-12);
+  EXPECT_NEAR(boost_to_approach_flow_ratio(k2_only, p, 80), std::sqrt((p.boost_pa - ps) / (p.approach_pa - ps)), 0.01);
 
   ShaperState fill = fill_ended_at(0.110, false);  // the first fill time ended the boost ...
   fill.approach = true;                            // ... and the approach took the piston on
@@ -108,7 +115,7 @@ TEST(Shaper, AContactUnderTheFirstFillsApproachTeachesTheBoostsContact) {
   const double at_chamber = 0.110 + model.delay_s;
   Theta1 th = learn_boost_cap(Theta1{}, samples, fill, 0.137, model, p);
   ASSERT_EQ(samples.size(), 1u);
-  EXPECT_NEAR(samples[0], at_chamber + (0.137 - at_chamber) / r, 1e-12);
+  EXPECT_NEAR(samples[0], at_chamber + (0.137 - at_chamber) / boost_to_approach_flow_ratio(model, p, 80), 1e-12);
   EXPECT_NEAR(th.boost_cap_s, samples[0] + 0.002, 1e-12);
   // A contact before the boost reached the chamber's end of it is the boost's own.
   samples.clear();
@@ -132,7 +139,7 @@ TEST(Shaper, TheBoostEndsAtTheCapWhereASlowModelWouldBoostOn) {
   ShaperParams p;
   p.first_boost_cap_s = 0;  // the learned cap alone (the first fill's is the next test's)
   auto boost_time = [&](const Theta1& th) {
-    ShaperState s = shaper_start(0);
+    ShaperState s = start_at_reference();
     EstimatorState e = initial_estimator_state(slow, 0);
     const double dt = 0.002;
     for (int k = 0; k < 500 && s.stage == ShaperStage::kBoost; ++k) {
@@ -151,6 +158,59 @@ TEST(Shaper, TheBoostEndsAtTheCapWhereASlowModelWouldBoostOn) {
   EXPECT_NEAR(boost_time(capped), uncapped, 1e-12);
 }
 
+// The caps are times at the reference oil temperature: a shift in other oil uses them scaled
+// by the model's boost fill time there over that at the reference, and the contact it
+// teaches is referred back by the same factor, so hot shifts' early contacts do not end a
+// warm shift's boost short of its own (nor a cold one's).
+TEST(Shaper, TheBoostCapsFollowTheOilTemperature) {
+  const ClutchModelParams model;
+  ShaperParams p;
+  const double dt = 0.002;
+  const double ref = model_boost_contact_s(model, p, 80, dt);
+  const double hot = model_boost_contact_s(model, p, 110, dt), cold = model_boost_contact_s(model, p, 50, dt);
+  std::printf("model boost contact at 50 / 80 / 110 degC: %.1f / %.1f / %.1f ms\n", cold * 1e3, ref * 1e3, hot * 1e3);
+  EXPECT_GT(ref, 0.080);
+  EXPECT_LT(ref, 0.160);
+  EXPECT_LT(hot, 0.9 * ref);   // thinner oil: K1 (and Region 1) faster
+  EXPECT_GT(cold, 1.2 * ref);
+  EXPECT_EQ(boost_cap_temperature_scale(model, p, 80, dt), 1.0);
+  EXPECT_NEAR(boost_cap_temperature_scale(model, p, 110, dt), hot / ref, 1e-12);
+  ShaperParams off = p;
+  off.cap_follows_temperature = false;
+  EXPECT_EQ(boost_cap_temperature_scale(model, off, 110, dt), 1.0);
+  EXPECT_EQ(shaper_start(0, 110, model, off, dt).cap_scale, 1.0);
+
+  // Three hot contacts, each 3 ms after the model's hot boost contact, then a shift at 80:
+  // its cap is where three such contacts at 80 would have put it.
+  const ShaperState hot_fill = [&] {
+    ShaperState s = shaper_start(0, 110, model, p, dt);
+    s.stage = ShaperStage::kDone;
+    s.boost_end_s = hot;  // the cap ended it (no crawl)
+    return s;
+  }();
+  std::vector<double> samples;
+  Theta1 th;
+  for (int i = 0; i < 3; ++i) th = learn_boost_cap(th, samples, hot_fill, hot + 0.003, model, p);
+  EXPECT_NEAR(samples.back(), (hot + 0.003) * ref / hot, 1e-12);  // referred to 80 degC
+  EXPECT_NEAR(th.boost_cap_s, (hot + 0.003) * ref / hot - p.boost_cap_lead_s, 1e-12);
+  // Played: the 80 degC shift's boost ends at the referred cap, the 110 degC one's at the
+  // cap times its factor (the model here is slowed so that the cap, not it, ends the boost).
+  const ClutchModelParams slow = model_scaled(0.5);
+  auto boost_end = [&](double temp_c) {
+    ShaperState s = shaper_start(0, temp_c, model, p, dt);  // the factor of the calibrated model
+    EstimatorState e = initial_estimator_state(slow, 0);
+    for (int k = 0; k < 200 && s.stage == ShaperStage::kBoost; ++k) {
+      const double cmd = shaper_command(s, e, slow, false, k * dt, dt, th, p);
+      e = estimator_step(e, cmd, temp_c, dt, slow);
+    }
+    return s.boost_end_s;
+  };
+  EXPECT_NEAR(boost_end(80), th.boost_cap_s, dt + 1e-9);
+  EXPECT_NEAR(boost_end(110), th.boost_cap_s * hot / ref, dt + 1e-9);
+  // Without the factor the hot contacts would end the 80 degC boost this much sooner:
+  EXPECT_GT(th.boost_cap_s - (hot + 0.003 - p.boost_cap_lead_s), 0.015);
+}
+
 // Before any contact has been seen, the calibrated first fill time caps the boost, and
 // where it (not the model) ended it the stroke stage approaches the contact at the approach
 // pressure; once a cap is learned, or where the model ends the boost first, the stroke
@@ -161,7 +221,7 @@ TEST(Shaper, TheFirstFillTimeCapsAnUnprovenModelsBoostAndTheApproachFollows) {
     bool model_ended = false;
   };
   auto fill = [](const ClutchModelParams& m, const Theta1& th, const ShaperParams& p) {
-    ShaperState s = shaper_start(0);
+    ShaperState s = start_at_reference();
     EstimatorState e = initial_estimator_state(m, 0);
     const double dt = 0.002;
     Fill f;
@@ -215,7 +275,7 @@ TEST(Shaper, AnOverdueStrokeStageTakesTheApproachAndEndsByTheClock) {
   p.stroke_max_s = 0.025;
   Theta1 learned;
   learned.boost_cap_s = 0.110;  // ends the boost of this slow model, whose t23 then never comes
-  ShaperState s = shaper_start(0);
+  ShaperState s = start_at_reference();
   EstimatorState e = initial_estimator_state(slow, 0);
   const double dt = 0.002;
   double overdue_s = -1, filled_s = -1, cmd_before_pa = 0, cmd_after_pa = 1e9;
@@ -240,7 +300,7 @@ TEST(Shaper, AnOverdueStrokeStageTakesTheApproachAndEndsByTheClock) {
   // Without an approach pressure the overdue fill ends by the clock at once.
   ShaperParams no_approach = p;
   no_approach.approach_pa = 0;
-  ShaperState a = shaper_start(0);
+  ShaperState a = start_at_reference();
   EstimatorState ea = initial_estimator_state(slow, 0);
   double ended_s = -1;
   for (int k = 0; k < 150 && a.stage != ShaperStage::kDone; ++k) {
@@ -252,7 +312,7 @@ TEST(Shaper, AnOverdueStrokeStageTakesTheApproachAndEndsByTheClock) {
   EXPECT_NEAR(ended_s - a.boost_end_s, 0.025, 0.0021);
   // Off (0): it waits on.
   p.stroke_max_s = 0;
-  ShaperState w = shaper_start(0);
+  ShaperState w = start_at_reference();
   EstimatorState ew = initial_estimator_state(slow, 0);
   for (int k = 0; k < 150; ++k) {
     const double cmd = shaper_command(w, ew, slow, false, k * dt, dt, learned, p);

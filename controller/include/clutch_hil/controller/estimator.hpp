@@ -79,6 +79,9 @@ double model_stroke_pressure_pa(const ClutchModelParams& p);
 double region1_duration_s(const ClutchModelParams& p, double oil_temp_c);
 // K1's factor at this oil temperature: (mu(T_ref) / mu(T))^laminar_visc_exponent, 1 at T_ref.
 double laminar_k1_scale(const ClutchModelParams& p, double oil_temp_c);
+// The model's flow into the chamber (> 0) or out of it at a pressure drop dp (supply minus
+// chamber) and this oil temperature: K1(T) dp + K2 sqrt(dp) (2.9), the drain's for dp < 0.
+double model_flow_m3ps(const ClutchModelParams& p, double dp_pa, double oil_temp_c);
 
 EstimatorState initial_estimator_state(const ClutchModelParams& p, double t_s);
 // One control tick of length dt with pressure command u (Pa, before the VFS delay).

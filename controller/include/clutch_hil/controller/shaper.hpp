@@ -149,6 +149,16 @@ struct ShaperParams {
   // longer, so the sample comes early: an early cap grows back on the cap-ended boosts that
   // follow, a late one drives the piston into the plates. false: the contact as declared.
   bool boost_cap_from_approach = true;
+  // Beyond the thesis: the boost cap and the first fill time are times at the model's
+  // reference oil temperature (ClutchModelParams::region1_ref_temp_c), and a shift at
+  // another temperature uses them scaled by the model's boost fill time there over that at
+  // the reference (boost_cap_temperature_scale); each contact the cap learns from is
+  // referred back by the same factor. Why: the cap is the median of the last three
+  // contacts, so after shifts in hot oil (contacts 91 ms at 110 degC against 123 at 80 on
+  // the nominal plant) it ended an 80 degC boost ~30 ms short of its contact, and the
+  // stroke stage went overdue; cold, a cap learned warm would do the same. At the reference
+  // temperature the factor is exactly 1. false: the times as they are at any temperature.
+  bool cap_follows_temperature = true;
 };
 
 enum class ShaperStage { kBoost, kStroke, kDone };
@@ -160,13 +170,24 @@ struct ShaperState {
   bool model_ended = false;        // the lower limit (the model's piston near x_free) ended the boost
   bool overdue = false;            // stroke_max_s passed without torque capacity: the approach followed
   double approach_start_s = -1;    // where the approach began (the boost's end, or overdue)
+  double oil_temp_c = 80;          // the oil at the shift's start, degC
+  double cap_scale = 1;            // the caps' temperature factor (boost_cap_temperature_scale)
   double p_s_cmd_pa = 0;           // stroke pressure commanded in this shift
   bool reversed_seen = false;
   double converged_p_s_pa = -1;    // this shift's converged stroke pressure (learning)
   int forward_ticks = 0;
 };
 
-ShaperState shaper_start(double t_s);
+// A fill starting at t_s with the oil at oil_temp_c; its caps scaled for that temperature.
+ShaperState shaper_start(double t_s, double oil_temp_c, const ClutchModelParams& model, const ShaperParams& p,
+                         double dt_s);
+// The model's time from the fill's start to its t23 under the boost pressure held, at this
+// oil temperature and control period (s; < 0: not reached within boost_max_s).
+double model_boost_contact_s(const ClutchModelParams& model, const ShaperParams& p, double oil_temp_c, double dt_s);
+// The factor the boost cap and the first fill time take at this oil temperature: the model's
+// boost contact there over that at its reference temperature; 1 when cap_follows_temperature
+// is off or the model reaches no contact under the boost.
+double boost_cap_temperature_scale(const ClutchModelParams& model, const ShaperParams& p, double oil_temp_c, double dt_s);
 // The ONC command of Regions 1-2 at time t (control tick dt); advances the stage.
 double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchModelParams& model, bool t23_detected,
                       double t_s, double dt_s, const Theta1& th, const ShaperParams& p);
@@ -186,13 +207,14 @@ Theta1 learn_stroke_pressure(const Theta1& th, std::vector<double>& samples, con
 // < 0: not detected, nothing learned) with the fill `s`: the median of the last
 // boost_cap_shifts such times, less the lead; nothing learned from a model-ended boost
 // followed by a crawl (boost_cap_crawl_s); a contact under the first fill's approach taken
-// as the boost's it stands for, through `model`'s flows (boost_cap_from_approach).
+// as the boost's it stands for, through `model`'s flows (boost_cap_from_approach); each
+// sample referred to the reference temperature by the fill's cap_scale.
 // `samples` is the history (kept by the caller, stored).
 Theta1 learn_boost_cap(const Theta1& th, std::vector<double>& samples, const ShaperState& s, double t23_s,
                        const ClutchModelParams& model, const ShaperParams& p);
 // The flow ratio of an approach's contact to a boost's (boost_cap_from_approach): the
 // model's fill flow at the boost's pressure drop over that at the approach's, both above
-// the estimated stroke pressure; 1 where the approach is not above it.
-double boost_to_approach_flow_ratio(const ClutchModelParams& model, const ShaperParams& p);
+// the estimated stroke pressure, at this oil temperature; 1 where the approach is not above it.
+double boost_to_approach_flow_ratio(const ClutchModelParams& model, const ShaperParams& p, double oil_temp_c);
 
 }  // namespace clutch_hil::controller

@@ -116,7 +116,7 @@ struct ControllerState {
   Pi torque_pi, ratio_pi;
   Theta1 theta1;
   std::vector<double> p_s_samples;
-  std::vector<double> contact_samples_s;  // detected t23 of recent shifts, s from the fill start (boost cap)
+  std::vector<double> contact_samples_s;  // detected t23 of recent shifts, s from the fill start, referred to the reference oil (boost cap)
   double onc_cmd_pa = 0, ofg_cmd_pa = 0;
   double prev_turbine = 0, prev_output = 0;
   double a_t = 0, a_o = 0;              // filtered accelerations, rad/s^2

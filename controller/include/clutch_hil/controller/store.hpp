@@ -59,8 +59,8 @@ struct LearnedState {
   double p_s_pa = 0;           // commanded stroke pressure
   double s2_paps = 0;          // stroke slope, Pa/s
   std::vector<double> p_s_samples_pa;  // stroke pressures learned in recent shifts (averaged)
-  double boost_cap_s = -1;             // the boost's learned upper limit (-1: none)
-  std::vector<double> contact_samples_s;  // the detected contacts it comes from
+  double boost_cap_s = -1;             // the boost's learned upper limit at 80 degC (-1: none; shaper.hpp)
+  std::vector<double> contact_samples_s;  // the detected contacts it comes from, referred to 80 degC
   bool region3_drive = false;          // the model's t34 held on the last shift (Theta1)
   double region3_drive_margin_pa = -1; // the drive's learned margin (-1: none yet)
   // Jacobian estimate (3.18-3.19)
