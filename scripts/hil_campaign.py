@@ -305,8 +305,23 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
             + (f" for {1e3 * settings['approach_fill_s']:.0f} ms" if "approach_fill_s" in settings else "")
             + f", adapter window "
             f"{settings['adapter_window_shifts']} shifts, K prior {1e3 * settings['adapter_k_prior_s']:g} ms/unit, "
-            f"Jacobian {settings['adapter_jacobian']}" + baseline_settings(settings)
+            f"Jacobian {settings['adapter_jacobian']}"
+            + (f", window fitted per {settings['adapter_temperature_group_c']:g} degC of oil"
+               if settings.get("adapter_temperature_group_c") else "")
+            + ("" if settings.get("cap_follows_temperature", True) else ", boost caps not scaled for the oil")
+            + baseline_settings(settings)
             + (f"; campaign_run arguments: `{' '.join(tool_args)}`." if tool_args else "."))
+
+
+def oil_line(results: list[dict]) -> str:
+    """The plants' oil temperature through the runs (campaign_run's plant_oil_temperatures_c:
+    one value held, or each shift's in turn)."""
+    schedules = {tuple(r["plant_oil_temperatures_c"]) for r in results if r.get("plant_oil_temperatures_c")}
+    if not schedules:
+        return "Plant oil: not recorded by these runs."
+    def one(t):
+        return f"{t[0]:g} degC throughout" if len(t) == 1 else " / ".join(f"{v:g}" for v in t) + " degC, a shift each in turn"
+    return "Plant oil: " + "; ".join(one(t) for t in sorted(schedules)) + "."
 
 
 def drive(q: dict) -> str:
@@ -317,8 +332,9 @@ def drive(q: dict) -> str:
 
 
 def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settings: dict | None = None,
-           tool_args: list[str] = ()) -> str:
+           tool_args: list[str] = (), oil: str = "") -> str:
     lines = ["# Robustness campaign (thesis section 3.3.3)", "", settings_line(settings, list(tool_args)), "",
+             *([oil, ""] if oil else []),
              f"{sum(p['runs'] for p in summary.values())} adaptive runs of {shifts} shifts in {wall_s:.0f} s wall. "
              "Converged: |e_t23| and |e_t34| (model minus detected) within 5 ms on 3 consecutive shifts; "
              "'vs truth' applies the same rule to model minus the plant's truth.", "",
@@ -485,7 +501,7 @@ def main() -> int:
     (out / "summary.json").write_text(json.dumps({"shifts_per_run": a.shifts, "tool_args": a.tool_args, "wall_s": wall,
                                                   "failed_runs": len(failed), "controller": settings,
                                                   "plants": summary}, indent=1) + "\n")
-    text = report(summary, failed, a.shifts, wall, settings, a.tool_args)
+    text = report(summary, failed, a.shifts, wall, settings, a.tool_args, oil_line(results))
     (out / "report.md").write_text(text)
     print(text)
     print(f"hil campaign: report {out / 'report.md'}, summary {out / 'summary.json'}")

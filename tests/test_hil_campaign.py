@@ -112,7 +112,8 @@ def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tm
     cfg = tmp_path / "c.toml"
     cfg.write_text('[loops]\ntorque_phase = "30 ms"\nofg_margin = 1.05\nregion3_drive = "50 kPa"\n'
                    'region3_drive_step_down = "10 kPa"\ntorque_pi_waits_for_contact = "always"\n'
-                   '[adapter]\nwindow_shifts = 4\njacobian = "rls"\n[shaper]\nbaseline_fill = "170 ms"\n')
+                   '[adapter]\nwindow_shifts = 4\njacobian = "rls"\ntemperature_group = "3 degC"\n'
+                   '[shaper]\nbaseline_fill = "170 ms"\ncap_follows_temperature = false\n')
     r = run_one("--config", str(cfg), "--torque-phase", "0.045")
     assert r.returncode == 0, r.stderr
     c = json.loads(r.stdout)["controller"]
@@ -121,11 +122,23 @@ def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tm
     assert c["ofg_margin"] == 1.05 and c["adapter_window_shifts"] == 4 and c["adapter_jacobian"] == "rls"  # the file's
     assert c["baseline_fill_s"] == 0.17 and c["region3_drive_pa"] == 50e3 and c["region3_drive_step_down_pa"] == 10e3
     assert c["torque_pi_waits_for_contact"] == "always"
+    assert c["adapter_temperature_group_c"] == 3 and c["cap_follows_temperature"] is False
     # Without a config, the controller's defaults.
     d = json.loads(run_one().stdout)["controller"]
     assert d["config"] is None and d["adapter_window_shifts"] == 8 and d["adapter_jacobian"] == "kalman"
     assert d["baseline_fill_s"] == 0.16 and d["baseline_boost_s"] == 0.1 and d["torque_pi_waits_for_contact"] == "after_approach"
     assert d["boost_cap_from_approach"] is True
+    assert d["adapter_temperature_group_c"] == 5 and d["cap_follows_temperature"] is True
+
+
+def test_campaign_run_runs_each_shift_at_its_scheduled_oil_temperature():
+    r = run_one("--oil-temps", "95,110")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["plant_oil_temperatures_c"] == [95, 110] and out["shifts"][0]["oil_temperature_c"] == 95
+    assert json.loads(run_one().stdout)["plant_oil_temperatures_c"] == [80]  # the plant config's oil
+    bad = run_one("--oil-temps", "95,200")
+    assert bad.returncode != 0 and "--oil-temps" in bad.stderr
 
 
 def test_campaign_run_refuses_a_bad_controller_config_naming_the_line(tmp_path):
@@ -204,3 +217,15 @@ def test_the_settings_line_names_the_torque_pis_wait_old_records_included():
     assert "waiting for the contact: always" in h.settings_line(dict(base, torque_pi_waits_for_contact=True), [])
     assert "waiting for the contact: never" in h.settings_line(dict(base, torque_pi_waits_for_contact=False), [])
     assert "waiting" not in h.settings_line(base, [])
+    assert "window fitted per 5 degC of oil" in h.settings_line(dict(base, adapter_temperature_group_c=5.0), [])
+    assert "per" not in h.settings_line(dict(base, adapter_temperature_group_c=0.0), []).split("Jacobian")[1]
+    assert "caps not scaled" in h.settings_line(dict(base, cap_follows_temperature=False), [])
+
+
+def test_the_oil_line_names_each_schedule():
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import hil_campaign as h
+    assert h.oil_line([{"plant_oil_temperatures_c": [80.0]}]) == "Plant oil: 80 degC throughout."
+    line = h.oil_line([{"plant_oil_temperatures_c": [80.0, 95.0, 110.0]}, {"plant_oil_temperatures_c": [80.0]}])
+    assert line == "Plant oil: 80 degC throughout; 80 / 95 / 110 degC, a shift each in turn."
+    assert h.oil_line([{}]) == "Plant oil: not recorded by these runs."

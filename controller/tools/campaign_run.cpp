@@ -62,6 +62,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 100));
   app.add_option("--k-prior", adapter.k_prior_s, "K1, K2 pulled toward the calibration, s per unit of log (0: no prior)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--temperature-group", adapter.temperature_group_c,
+                 "window shifts this many degC apart fitted as separate groups (0: one mean error)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--f0-prior", adapter.f0_prior_s, "identified F0 as a soft row, s per unit (0: held)")->check(CLI::NonNegativeNumber);
   app.add_flag("!--no-identify-f0", adapter.identify_f0, "F0 left to the bounded least-squares step, as in the thesis (default: from the inertia phase)");
   bool hold_f0 = false, robust = false;
@@ -101,6 +104,11 @@ int main(int argc, char** argv) {
   app.add_flag("--hold-f0", hold_f0, "adapt K1 and K2 only (F0 stays at its initial value)");
   app.add_option("--gain-decay", adapter.gain_decay, "k-th step scaled by N/(N+k); 0: full steps")
       ->check(CLI::NonNegativeNumber);
+  std::vector<double> oil_temps_c;
+  app.add_option("--oil-temps", oil_temps_c,
+                 "the plant's oil temperature of each shift in turn, degC (its sequence.oil_temperatures)")
+      ->delimiter(',')
+      ->check(CLI::Range(-39.0, 159.0));
   CLI11_PARSE(app, argc, argv);
 
   harness::ClosedLoopConfig cfg;
@@ -118,6 +126,7 @@ int main(int argc, char** argv) {
       keep("--max-step", adapter.max_step, from_file.max_step);
       keep("--window", adapter.window_shifts, from_file.window_shifts);
       keep("--k-prior", adapter.k_prior_s, from_file.k_prior_s);
+      keep("--temperature-group", adapter.temperature_group_c, from_file.temperature_group_c);
       keep("--no-identify-f0", adapter.identify_f0, from_file.identify_f0);
       if (!app.count("--jacobian")) jacobian = controller::to_string(from_file.jacobian.method);
     }
@@ -126,6 +135,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   cfg.plant.sequence.repetitions = shifts;
+  if (app.count("--oil-temps")) cfg.plant.sequence.oil_temperatures_c = oil_temps_c;
   if (app.count("--boost-end-x")) cfg.controller.shaper.boost_end_x_fraction = boost_end_x;
   if (app.count("--t23-lag")) cfg.controller.detector.t23_lag_s = t23_lag;
   if (app.count("--torque-phase")) cfg.controller.loops.torque_phase_s = torque_phase;
@@ -182,11 +192,13 @@ int main(int argc, char** argv) {
                        {"stroke_max_s", cfg.controller.shaper.stroke_max_s},
                        {"boost_cap_crawl_s", cfg.controller.shaper.boost_cap_crawl_s},
                        {"boost_cap_from_approach", cfg.controller.shaper.boost_cap_from_approach},
+                       {"cap_follows_temperature", cfg.controller.shaper.cap_follows_temperature},
                        {"approach_pa", cfg.controller.shaper.approach_pa},
                        {"approach_fill_s", cfg.controller.shaper.approach_fill_s},
                        {"t23_lag_s", cfg.controller.detector.t23_lag_s},
                        {"adapter_window_shifts", adapter.window_shifts},
                        {"adapter_k_prior_s", adapter.k_prior_s},
+                       {"adapter_temperature_group_c", adapter.temperature_group_c},
                        {"adapter_jacobian", jacobian},
                        {"baseline_boost_s", cfg.controller.shaper.baseline_boost_s},
                        {"baseline_stroke_pressure_pa", cfg.controller.shaper.baseline_p_s_pa},
@@ -198,6 +210,9 @@ int main(int argc, char** argv) {
   // The plant's effective F0 in the low-order model's convention: the force the return
   // spring needs at the plates is what (2.14) calls F0.
   out["plant_f0_n"] = onc.f0_n;
+  out["plant_oil_temperatures_c"] = cfg.plant.sequence.oil_temperatures_c.empty()
+                                        ? std::vector<double>{cfg.plant.oil.temperature_c}
+                                        : cfg.plant.sequence.oil_temperatures_c;
   std::vector<std::array<double, 2>> e_meas, e_true;
   json shifts_j = json::array();
   size_t upd = 0;
@@ -223,6 +238,7 @@ int main(int argc, char** argv) {
     j["det_err_t23_declared_s"] =
         num(m.t23_declared_s >= 0 && s.truth.t23_s >= 0 ? m.start_s + m.t23_declared_s - s.truth.t23_s : nan);
     j["det_err_t34_s"] = num(m.t34_s >= 0 && s.truth.t34_s >= 0 ? s.det_err_t34_s : nan);
+    j["oil_temperature_c"] = s.truth.oil_temperature_c;
     j["stroke_pressure_pa"] = m.stroke_pressure_pa;
     j["boost_time_s"] = m.boost_time_s;
     j["fill_overdue"] = m.fill_overdue;
