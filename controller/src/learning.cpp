@@ -36,6 +36,7 @@ LearnedState learned_state_of(const ControllerParams& p, const ControllerState& 
   l.p_s_samples_pa = s.p_s_samples;
   l.boost_cap_s = s.theta1.boost_cap_s;
   l.region3_drive = s.theta1.region3_drive;
+  l.region3_drive_oil_c = s.theta1.region3_drive_oil_c;
   l.region3_drive_margin_pa = s.theta1.region3_drive_margin_pa;
   l.contact_samples_s = s.contact_samples_s;
   l.jacobian = a.jac.j;
@@ -71,6 +72,7 @@ std::string apply_learned_state(const LearnedState& l, ControllerParams& p, Cont
   s.p_s_samples = l.p_s_samples_pa;
   s.theta1.boost_cap_s = l.boost_cap_s;
   s.theta1.region3_drive = l.region3_drive;
+  s.theta1.region3_drive_oil_c = l.region3_drive_oil_c;
   s.theta1.region3_drive_margin_pa = l.region3_drive_margin_pa;
   s.contact_samples_s = l.contact_samples_s;
   const bool same_calibration = l.adapter && l.adapter->calibration == a.calibration;

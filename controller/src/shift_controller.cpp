@@ -42,7 +42,8 @@ bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
 double region3_drive_floor_pa(ControllerState& s, const ControllerParams& p, double slip_radps) {
   const double margin_pa = region3_drive_margin_pa(s.theta1, p.loops);
   const bool over_boosted = s.shaper.boost_end_s > s.detector.t23_s + p.loops.region3_drive_over_boost_s;
-  const bool on = margin_pa > 0 && p.shaper.adaptive && s.theta1.region3_drive && s.detector.t23_s >= 0 &&
+  const bool on = margin_pa > 0 && p.shaper.adaptive && region3_drive_trusted(s.theta1, s.shaper.oil_temp_c, p.loops) &&
+                  s.detector.t23_s >= 0 &&
                   s.detector.t34_s < 0 && s.est.t34_s < 0 && !over_boosted;
   if (!on) return 0.0;
   s.current.region3_driven = true;
@@ -57,10 +58,16 @@ double region3_drive_margin_pa(const Theta1& th, const ClosedLoopParams& p) {
   return th.region3_drive_margin_pa < 0 ? bound : std::min(th.region3_drive_margin_pa, bound);
 }
 
+bool region3_drive_trusted(const Theta1& th, double oil_temp_c, const ClosedLoopParams& p) {
+  const double trusted_c = th.region3_drive_oil_c;
+  return th.region3_drive && (!std::isfinite(trusted_c) || std::abs(oil_temp_c - trusted_c) <= p.region3_drive_oil_band_c);
+}
+
 Theta1 learn_region3_drive(const Theta1& th, const ShiftSummary& m, const ClosedLoopParams& p) {
   Theta1 n = th;
   const bool held = !m.aborted && m.t34_s >= 0 && m.t34_hat_s >= 0 && std::abs(m.t34_hat_s - m.t34_s) <= p.region3_drive_trust_s;
   n.region3_drive = held;
+  n.region3_drive_oil_c = m.oil_temp_c;
   if (m.region3_driven && !m.aborted && m.t34_s >= 0) {
     const double margin = region3_drive_margin_pa(th, p);
     n.region3_drive_margin_pa =

@@ -209,6 +209,7 @@ json state_json(const LearnedState& s) {
               {"boost_cap_s", s.boost_cap_s},
               {"contact_samples_s", s.contact_samples_s},
               {"region3_drive", s.region3_drive},
+              {"region3_drive_oil_c", std::isfinite(s.region3_drive_oil_c) ? json(s.region3_drive_oil_c) : json(nullptr)},
               {"region3_drive_margin_pa", s.region3_drive_margin_pa},
               {"jacobian", matrix(s.jacobian)},
               {"covariance", json::array({matrix(s.covariance[0]), matrix(s.covariance[1])})},
@@ -245,6 +246,8 @@ bool LearnedState::operator==(const LearnedState& o) const {
   return adapter == o.adapter && k1 == o.k1 && k2 == o.k2 && f0_n == o.f0_n && eps_s_pa == o.eps_s_pa && p_s_pa == o.p_s_pa &&
          s2_paps == o.s2_paps && p_s_samples_pa == o.p_s_samples_pa && boost_cap_s == o.boost_cap_s &&
          contact_samples_s == o.contact_samples_s && region3_drive == o.region3_drive &&
+         (region3_drive_oil_c == o.region3_drive_oil_c ||
+          (std::isnan(region3_drive_oil_c) && std::isnan(o.region3_drive_oil_c))) &&
          region3_drive_margin_pa == o.region3_drive_margin_pa && jacobian == o.jacobian &&
          covariance[0] == o.covariance[0] && covariance[1] == o.covariance[1] && shifts == o.shifts &&
          table_version == o.table_version;
@@ -318,6 +321,13 @@ LoadResult parse_learned_state(const std::string& text, const std::string& sourc
     if (st.contains("region3_drive")) {
       if (!st["region3_drive"].is_boolean()) throw std::invalid_argument("'region3_drive' must be true or false");
       s.region3_drive = st["region3_drive"].get<bool>();
+    }
+    // Kept since session 14: absent or null, the trust holds in any oil (as before).
+    if (st.contains("region3_drive_oil_c") && !st["region3_drive_oil_c"].is_null()) {
+      const json& v = st["region3_drive_oil_c"];
+      s.region3_drive_oil_c = v.is_number() ? v.get<double>() : std::nan("");
+      if (!(s.region3_drive_oil_c > -40 && s.region3_drive_oil_c < 160))
+        throw std::invalid_argument("'region3_drive_oil_c' must be an oil temperature within (-40, 160) degC, or null");
     }
     if (st.contains("region3_drive_margin_pa")) {
       const json& v = st["region3_drive_margin_pa"];

@@ -742,11 +742,12 @@ TEST(ClosedLoop, TheModelsFlowFollowsTheOilTemperature) {
 
 // Shifts in oil at 80, 95 and 110 degC in turn (the plant's sequence.oil_temperatures), from
 // the calibration with learning. With the boost caps referred to the reference temperature
-// (shaper.hpp, cap_follows_temperature) and the adapter's window fitted per temperature
-// (adapter.hpp, temperature_group_c) no fill goes overdue and the model follows the plant at
-// every temperature; with both off, the caps learned in hot oil end the 80 degC boosts short
-// of their contacts (overdue fills) and the one mean error leaves the split where the
-// calibration had it, the model's times off at the hot end.
+// (shaper.hpp, cap_follows_temperature), the adapter's window fitted per temperature
+// (adapter.hpp, temperature_group_c) and the Region-3 drive trusted only in the oil its
+// trust was earned in (closed_loop.hpp, region3_drive_oil_band_c) no fill goes overdue and
+// the model follows the plant at every temperature; with all three off, the caps learned in
+// hot oil end the 80 degC boosts short of their contacts (overdue fills), and the model's
+// times are further off.
 TEST(ClosedLoop, ShiftsAcrossOilTemperaturesKeepTheFillsAndTheModelRight) {
   struct Run {
     int overdue = 0;
@@ -757,6 +758,7 @@ TEST(ClosedLoop, ShiftsAcrossOilTemperaturesKeepTheFillsAndTheModelRight) {
     cfg.plant.sequence.repetitions = 24;
     cfg.plant.sequence.oil_temperatures_c = {80, 95, 110};
     cfg.controller.shaper.cap_follows_temperature = follow;
+    cfg.controller.loops.region3_drive_oil_band_c = follow ? 5.0 : 200.0;
     controller::AdapterParams ap;
     ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
     ap.temperature_group_c = follow ? 5.0 : 0.0;
@@ -776,7 +778,7 @@ TEST(ClosedLoop, ShiftsAcrossOilTemperaturesKeepTheFillsAndTheModelRight) {
       n += 2;
     }
     out.model_ms /= n;
-    std::printf("oil 80/95/110 degC, caps and adapter %s the temperature: %d overdue fills after the first three, "
+    std::printf("oil 80/95/110 degC, caps, adapter and drive %s the oil: %d overdue fills after the first three, "
                 "model t23/t34 against the plant's %.1f ms (mean |error|, shifts 9-23)\n",
                 follow ? "following" : "not following", out.overdue, out.model_ms);
     return out;
@@ -784,6 +786,6 @@ TEST(ClosedLoop, ShiftsAcrossOilTemperaturesKeepTheFillsAndTheModelRight) {
   const Run follows = run(true), flat = run(false);
   EXPECT_EQ(follows.overdue, 0);
   EXPECT_GE(flat.overdue, 3);
-  EXPECT_LT(follows.model_ms, 4.0);
-  EXPECT_LT(follows.model_ms, 0.5 * flat.model_ms);
+  EXPECT_LT(follows.model_ms, 3.0);
+  EXPECT_LT(follows.model_ms, 0.4 * flat.model_ms);
 }

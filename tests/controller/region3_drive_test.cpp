@@ -1,10 +1,13 @@
 // The Region-3 drive's learned margin (closed_loop.hpp, shift_controller.hpp
 // learn_region3_drive): a driven shift whose model t34 missed the detected one lowers it, one
 // that held raises it slowly, an undriven or aborted shift leaves it, and the configured
-// margin bounds it both as the start and as the ceiling.
+// margin bounds it both as the start and as the ceiling; the trust holds in the oil it was
+// earned in.
 #include "clutch_hil/controller/shift_controller.hpp"
 
 #include <gtest/gtest.h>
+
+#include <limits>
 
 using namespace clutch_hil::controller;
 
@@ -51,6 +54,32 @@ TEST(Region3Drive, AMissLowersTheMarginAHoldRaisesItSlowly) {
   EXPECT_EQ(th.region3_drive_margin_pa, 100e3);  // never above the configured margin
   for (int i = 0; i < 10; ++i) th = learn_region3_drive(th, shift(true, -0.008), p);
   EXPECT_EQ(th.region3_drive_margin_pa, 0);  // nor below nothing
+}
+
+// The trust is where the model put the plates in the last shift's oil: a shift in other oil
+// is not driven by it (and teaches the trust in its own oil for the next).
+TEST(Region3Drive, TheTrustHoldsInTheOilItWasEarnedIn) {
+  ClosedLoopParams p;
+  p.region3_drive_oil_band_c = 5;
+  ShiftSummary held = shift(false, 0.001);
+  held.oil_temp_c = 95;
+  Theta1 th = learn_region3_drive(Theta1{}, held, p);
+  EXPECT_EQ(th.region3_drive_oil_c, 95);
+  EXPECT_TRUE(region3_drive_trusted(th, 95, p));
+  EXPECT_TRUE(region3_drive_trusted(th, 99, p));
+  EXPECT_FALSE(region3_drive_trusted(th, 80, p));
+  EXPECT_FALSE(region3_drive_trusted(th, 110, p));
+  p.region3_drive_oil_band_c = 200;  // any oil
+  EXPECT_TRUE(region3_drive_trusted(th, 80, p));
+  p.region3_drive_oil_band_c = 5;
+  // A trust restored from a file that did not keep its oil holds in any oil, as it did.
+  th.region3_drive_oil_c = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(region3_drive_trusted(th, 110, p));
+  // No trust, no drive, whatever the oil.
+  ShiftSummary missed = shift(false, 0.009);
+  missed.oil_temp_c = 110;
+  th = learn_region3_drive(th, missed, p);
+  EXPECT_FALSE(region3_drive_trusted(th, 110, p));
 }
 
 TEST(Region3Drive, AnAbortedOrUndetectedShiftTeachesNothingAboutTheMargin) {

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <zlib.h>
 
+#include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
@@ -30,6 +31,7 @@ LearnedState sample() {
   s.contact_samples_s = {0.121, 0.1274, 0.125};
   s.region3_drive = true;
   s.region3_drive_margin_pa = 85e3;
+  s.region3_drive_oil_c = 95;
   s.jacobian << -1e9, -2e6, 3e-4, -4e9, -5e6, 6e-4;
   s.covariance[0] = Eigen::Matrix3d::Identity() * 0.5;
   s.covariance[1](0, 1) = s.covariance[1](1, 0) = 0.1;
@@ -225,6 +227,32 @@ TEST_F(StoreTest, TheRegion3DriveFlagIsKeptAndAFileWithoutItReadsAsOff) {
   const LoadResult bad = load_learned_state(path_);
   EXPECT_EQ(bad.status, LoadStatus::kInvalid);
   EXPECT_NE(bad.message.find("'region3_drive' must be true or false"), std::string::npos) << bad.message;
+}
+
+TEST_F(StoreTest, TheRegion3DrivesOilIsKeptAndAFileWithoutItTrustsAnyOil) {
+  const LearnedState s = sample();
+  save_learned_state(path_, s);
+  ASSERT_EQ(load_learned_state(path_).state->region3_drive_oil_c, 95);
+  nlohmann::json doc = nlohmann::json::parse(serialize_learned_state(s));
+  // Files written before the oil was kept lack the key, and null is "not kept": NaN.
+  for (bool erase : {true, false}) {
+    if (erase) doc["state"].erase("region3_drive_oil_c");
+    else doc["state"]["region3_drive_oil_c"] = nullptr;
+    write(checksummed(doc));
+    const LoadResult old = load_learned_state(path_);
+    ASSERT_EQ(old.status, LoadStatus::kOk) << old.message;
+    EXPECT_TRUE(std::isnan(old.state->region3_drive_oil_c));
+    // And it round-trips as such.
+    save_learned_state(path_, *old.state);
+    EXPECT_TRUE(load_learned_state(path_).state == *old.state);
+  }
+  for (const nlohmann::json& v : {nlohmann::json(200.0), nlohmann::json(-60.0), nlohmann::json("95 degC")}) {
+    doc["state"]["region3_drive_oil_c"] = v;
+    write(checksummed(doc));
+    const LoadResult bad = load_learned_state(path_);
+    EXPECT_EQ(bad.status, LoadStatus::kInvalid) << v;
+    EXPECT_NE(bad.message.find("'region3_drive_oil_c' must be an oil temperature"), std::string::npos) << bad.message;
+  }
 }
 
 TEST_F(StoreTest, TheRegion3DriveMarginIsKeptAndAFileWithoutItStartsFromTheConfiguredOne) {

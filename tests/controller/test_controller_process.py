@@ -146,6 +146,7 @@ def test_controller_config_takes_units(tmp_path):
     ("[loops]\ntorque_pi_waits_for_contact = \"sometimes\"\n", "loops.torque_pi_waits_for_contact must be"),
     ("[shaper]\nboost_cap_from_approach = \"on\"\n", "shaper.boost_cap_from_approach must be true or false"),
     ("[shaper]\ncap_follows_temperature = 1\n", "shaper.cap_follows_temperature must be true or false"),
+    ("[loops]\nregion3_drive_oil_band = \"5 ms\"\n", "'ms' is a time (s), but loops.region3_drive_oil_band is a temperature"),
     ("[adapter]\ntemperature_group = -5.0\n", "adapter.temperature_group must be a non-negative finite value"),
     ("[adapter]\ntemperature_group = \"5 kPa\"\n", "adapter.temperature_group"),
 ])

@@ -117,6 +117,13 @@ struct ClosedLoopParams {
   double region3_drive_step_down_pa = 15e3;
   double region3_drive_step_up_pa = 1e3;
   double region3_drive_trust_s = 0.005;
+  // The trust is the last shift's, and it says where the model put the plates in that
+  // shift's oil: a shift in oil more than this far from it is not driven (it still teaches
+  // the trust for the next). Why: with the oil at 80 / 95 / 110 degC in turn, a model whose
+  // t34 held at 80 drove the next shift's piston at 95 to the plates ~8 ms before the model
+  // said so, against the off-going clutch (breakaway 4-12 ms after t34, t34 read that late,
+  // dips 50-58 N m; campaign t34 p95 up to 20 ms). At one oil nothing changes; 200: any oil.
+  double region3_drive_oil_band_c = 5.0;
   double region3_drive_over_boost_s = 0.010;
   double lock_slip_radps = 2.0;
   double lock_pa = 1.2e6;

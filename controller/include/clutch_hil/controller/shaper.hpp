@@ -14,6 +14,7 @@
 // again; the converged values of several shifts are averaged into the learned P_s.
 // A fixed calibrated strategy (boost time and P_s constants, section 3.2) is the baseline.
 #pragma once
+#include <limits>
 #include <vector>
 
 #include "clutch_hil/controller/estimator.hpp"
@@ -31,6 +32,10 @@ struct Theta1 {
   // ClosedLoopParams::region3_drive_trust_s of the detected one), so this shift may drive
   // the piston through Region 3 until the model says it is at the plates (closed_loop.hpp).
   bool region3_drive = false;
+  // The oil that last shift ran in, degC: the trust applies to shifts in oil within
+  // ClosedLoopParams::region3_drive_oil_band_c of it (NaN: any oil, as from files written
+  // before it was kept).
+  double region3_drive_oil_c = std::numeric_limits<double>::quiet_NaN();
   // Beyond the thesis: the Region-3 drive's margin learned on this plant (Pa; < 0: none
   // yet, the configured ClosedLoopParams::region3_drive_pa, which also bounds it).
   double region3_drive_margin_pa = -1;

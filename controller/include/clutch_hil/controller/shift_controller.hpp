@@ -160,6 +160,9 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
 // The Region-3 drive's margin for the next shift (Pa): the learned one within the
 // configured bound (closed_loop.hpp, region3_drive_pa).
 double region3_drive_margin_pa(const Theta1& th, const ClosedLoopParams& p);
+// Whether a shift in oil at oil_temp_c may be driven by the last shift's trust: its model t34
+// held, in oil within region3_drive_oil_band_c of this (any oil where that was not kept).
+bool region3_drive_trusted(const Theta1& th, double oil_temp_c, const ClosedLoopParams& p);
 // After a shift: whether the next may drive Region 3 (the model's t34 held) and, if this
 // one was driven, its margin stepped down on a miss or up on a hold (closed_loop.hpp).
 Theta1 learn_region3_drive(const Theta1& th, const ShiftSummary& m, const ClosedLoopParams& p);

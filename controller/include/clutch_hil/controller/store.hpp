@@ -19,6 +19,7 @@
 #include <Eigen/Dense>
 #include <atomic>
 #include <condition_variable>
+#include <limits>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -62,6 +63,7 @@ struct LearnedState {
   double boost_cap_s = -1;             // the boost's learned upper limit at 80 degC (-1: none; shaper.hpp)
   std::vector<double> contact_samples_s;  // the detected contacts it comes from, referred to 80 degC
   bool region3_drive = false;          // the model's t34 held on the last shift (Theta1)
+  double region3_drive_oil_c = std::numeric_limits<double>::quiet_NaN();  // that shift's oil, degC (NaN: not kept)
   double region3_drive_margin_pa = -1; // the drive's learned margin (-1: none yet)
   // Jacobian estimate (3.18-3.19)
   Eigen::Matrix<double, 2, 3> jacobian = Eigen::Matrix<double, 2, 3>::Zero();
