@@ -61,6 +61,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "region3_drive", Dim::kPressure, &p.loops.region3_drive_pa},
       {"loops", "region3_drive_step_down", Dim::kPressure, &p.loops.region3_drive_step_down_pa},
       {"loops", "region3_drive_oil_band", Dim::kTemperature, &p.loops.region3_drive_oil_band_c},
+      {"loops", "region3_drive_cell", Dim::kTemperature, &p.loops.region3_drive_cell_c},
       {"loops", "region3_drive_step_up", Dim::kPressure, &p.loops.region3_drive_step_up_pa},
       {"loops", "lock_pressure", Dim::kPressure, &p.loops.lock_pa},
       {"detector", "lag", Dim::kTime, &p.detector.lag_s, true},

@@ -3,6 +3,10 @@
 #include <cmath>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <string>
+#include <vector>
 
 namespace clutch_hil::controller {
 
@@ -35,9 +39,7 @@ LearnedState learned_state_of(const ControllerParams& p, const ControllerState& 
   l.s2_paps = s.theta1.s2_paps;
   l.p_s_samples_pa = s.p_s_samples;
   l.boost_cap_s = s.theta1.boost_cap_s;
-  l.region3_drive = s.theta1.region3_drive;
-  l.region3_drive_oil_c = s.theta1.region3_drive_oil_c;
-  l.region3_drive_margin_pa = s.theta1.region3_drive_margin_pa;
+  l.region3_drive_cells = s.theta1.region3_drive_cells;
   l.contact_samples_s = s.contact_samples_s;
   l.jacobian = a.jac.j;
   l.covariance[0] = a.jac.p[0];
@@ -71,9 +73,7 @@ std::string apply_learned_state(const LearnedState& l, ControllerParams& p, Cont
   s.theta1.s2_paps = l.s2_paps;
   s.p_s_samples = l.p_s_samples_pa;
   s.theta1.boost_cap_s = l.boost_cap_s;
-  s.theta1.region3_drive = l.region3_drive;
-  s.theta1.region3_drive_oil_c = l.region3_drive_oil_c;
-  s.theta1.region3_drive_margin_pa = l.region3_drive_margin_pa;
+  s.theta1.region3_drive_cells = l.region3_drive_cells;
   s.contact_samples_s = l.contact_samples_s;
   const bool same_calibration = l.adapter && l.adapter->calibration == a.calibration;
   std::string note;
@@ -121,6 +121,14 @@ std::string apply_learned_state(const LearnedState& l, ControllerParams& p, Cont
                      : "a version-1 file: the adapter's window and schedule start empty";
   }
   apply_theta0(a, p.model);
+  if (!l.region3_drive_cells.empty()) {
+    std::vector<std::string> cells;
+    for (const Region3DriveCell& c : l.region3_drive_cells)
+      cells.push_back(fmt::format("{} {}, margin {}", std::isnan(c.oil_c) ? std::string("any oil") : fmt::format("{:.0f} degC", c.oil_c),
+                                  c.trusted ? "trusted" : "not trusted",
+                                  c.margin_pa < 0 ? std::string("not learned") : fmt::format("{:.0f} kPa", c.margin_pa / 1e3)));
+    note += fmt::format("; the Region-3 drive by oil: {}", fmt::join(cells, "; "));
+  }
   return note;
 }
 

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <vector>
 
 namespace clutch_hil::controller {
 
@@ -40,7 +42,7 @@ bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
 // The Region-3 drive's floor under the on-coming command (closed_loop.hpp,
 // region3_drive_pa); 0 where it does not apply. Marks the shift as driven where it does.
 double region3_drive_floor_pa(ControllerState& s, const ControllerParams& p, double slip_radps) {
-  const double margin_pa = region3_drive_margin_pa(s.theta1, p.loops);
+  const double margin_pa = region3_drive_margin_pa(s.theta1, s.shaper.oil_temp_c, p.loops);
   const bool over_boosted = s.shaper.boost_end_s > s.detector.t23_s + p.loops.region3_drive_over_boost_s;
   const bool on = margin_pa > 0 && p.shaper.adaptive && region3_drive_trusted(s.theta1, s.shaper.oil_temp_c, p.loops) &&
                   s.detector.t23_s >= 0 &&
@@ -53,27 +55,69 @@ double region3_drive_floor_pa(ControllerState& s, const ControllerParams& p, dou
 
 }  // namespace
 
-double region3_drive_margin_pa(const Theta1& th, const ClosedLoopParams& p) {
+namespace {
+
+double bounded_margin_pa(const Region3DriveCell* c, const ClosedLoopParams& p) {
   const double bound = std::max(0.0, p.region3_drive_pa);
-  return th.region3_drive_margin_pa < 0 ? bound : std::min(th.region3_drive_margin_pa, bound);
+  return !c || c->margin_pa < 0 ? bound : std::min(c->margin_pa, bound);
+}
+
+// Index of the cell nearest oil_c within band_c (a cell of any oil at distance 0), -1: none.
+int cell_index(const std::vector<Region3DriveCell>& cells, double oil_c, double band_c) {
+  int best = -1;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i < cells.size(); ++i) {
+    const double d = std::isnan(cells[i].oil_c) ? 0.0 : std::abs(oil_c - cells[i].oil_c);
+    if (d <= band_c && d < best_d) best = static_cast<int>(i), best_d = d;
+  }
+  return best;
+}
+
+}  // namespace
+
+const Region3DriveCell* region3_drive_cell(const Theta1& th, double oil_temp_c, const ClosedLoopParams& p) {
+  const int i = cell_index(th.region3_drive_cells, oil_temp_c, p.region3_drive_oil_band_c);
+  return i < 0 ? nullptr : &th.region3_drive_cells[i];
+}
+
+double region3_drive_margin_pa(const Theta1& th, double oil_temp_c, const ClosedLoopParams& p) {
+  return bounded_margin_pa(region3_drive_cell(th, oil_temp_c, p), p);
 }
 
 bool region3_drive_trusted(const Theta1& th, double oil_temp_c, const ClosedLoopParams& p) {
-  const double trusted_c = th.region3_drive_oil_c;
-  return th.region3_drive && (!std::isfinite(trusted_c) || std::abs(oil_temp_c - trusted_c) <= p.region3_drive_oil_band_c);
+  const Region3DriveCell* c = region3_drive_cell(th, oil_temp_c, p);
+  return c && c->trusted;
 }
 
 Theta1 learn_region3_drive(const Theta1& th, const ShiftSummary& m, const ClosedLoopParams& p) {
   Theta1 n = th;
-  const bool held = !m.aborted && m.t34_s >= 0 && m.t34_hat_s >= 0 && std::abs(m.t34_hat_s - m.t34_s) <= p.region3_drive_trust_s;
-  n.region3_drive = held;
-  n.region3_drive_oil_c = m.oil_temp_c;
-  if (m.region3_driven && !m.aborted && m.t34_s >= 0) {
-    const double margin = region3_drive_margin_pa(th, p);
-    n.region3_drive_margin_pa =
-        held ? std::min(margin + p.region3_drive_step_up_pa, std::max(0.0, p.region3_drive_pa))
-             : std::max(0.0, margin - p.region3_drive_step_down_pa);
+  std::vector<Region3DriveCell>& cells = n.region3_drive_cells;
+  const double cell_c = p.region3_drive_cell_c;
+  Region3DriveCell c;
+  if (const int i = cell_index(cells, m.oil_temp_c, cell_c); i >= 0) {
+    c = cells[i];
+    cells.erase(cells.begin() + i);
+  } else if (!cells.empty()) {
+    // A new oil: no trust yet, but the margin starts from the nearest oil's. What the margin
+    // learns is how hard this plant's piston may be driven by the model through Region 3,
+    // whose length the oil does not change.
+    auto nearest = std::min_element(cells.begin(), cells.end(), [&](const Region3DriveCell& x, const Region3DriveCell& y) {
+      return std::abs(m.oil_temp_c - x.oil_c) < std::abs(m.oil_temp_c - y.oil_c);
+    });
+    c.margin_pa = nearest->margin_pa;
   }
+  const bool held = !m.aborted && m.t34_s >= 0 && m.t34_hat_s >= 0 && std::abs(m.t34_hat_s - m.t34_s) <= p.region3_drive_trust_s;
+  if (m.region3_driven && !m.aborted && m.t34_s >= 0) {
+    const double margin = bounded_margin_pa(&c, p);
+    c.margin_pa = held ? std::min(margin + p.region3_drive_step_up_pa, std::max(0.0, p.region3_drive_pa))
+                       : std::max(0.0, margin - p.region3_drive_step_down_pa);
+  }
+  c.trusted = held;
+  c.oil_c = m.oil_temp_c;
+  // The cell follows its oil; another it now overlaps says less recent things about it.
+  std::erase_if(cells, [&](const Region3DriveCell& x) { return std::isnan(x.oil_c) || std::abs(x.oil_c - c.oil_c) <= cell_c; });
+  cells.push_back(c);
+  if (cells.size() > kRegion3DriveCells) cells.erase(cells.begin());
   return n;
 }
 

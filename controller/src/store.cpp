@@ -198,6 +198,69 @@ AdapterMemory read_adapter(const json& j) {
   return m;
 }
 
+json region3_drive_cells_json(const std::vector<Region3DriveCell>& cells) {
+  json a = json::array();
+  for (const Region3DriveCell& c : cells)
+    a.push_back({{"oil_c", std::isfinite(c.oil_c) ? json(c.oil_c) : json(nullptr)},
+                 {"trusted", c.trusted},
+                 {"margin_pa", c.margin_pa}});
+  return a;
+}
+
+// One cell's values, from "region3_drive_cells" or (files written before session 15) the
+// single cell's keys at the state's top level; `name(key)` names a key in messages.
+template <class Name>
+Region3DriveCell read_region3_drive_cell(const json& o, const char* trusted_key, const char* oil_key,
+                                         const char* margin_key, Name name) {
+  Region3DriveCell c;
+  if (o.contains(trusted_key)) {
+    if (!o[trusted_key].is_boolean()) throw std::invalid_argument(fmt::format("'{}' must be true or false", name(trusted_key)));
+    c.trusted = o[trusted_key].get<bool>();
+  }
+  // Absent or null: the cell answers for any oil (files from before the oil was kept).
+  if (o.contains(oil_key) && !o[oil_key].is_null()) {
+    const json& v = o[oil_key];
+    c.oil_c = v.is_number() ? v.get<double>() : std::nan("");
+    if (!(c.oil_c > -40 && c.oil_c < 160))
+      throw std::invalid_argument(
+          fmt::format("'{}' must be an oil temperature within (-40, 160) degC, or null", name(oil_key)));
+  }
+  if (o.contains(margin_key)) {
+    const json& v = o[margin_key];
+    c.margin_pa = v.is_number() ? v.get<double>() : std::nan("");
+    if (!std::isfinite(c.margin_pa) || c.margin_pa > 10e6 || (c.margin_pa < 0 && c.margin_pa != -1))
+      throw std::invalid_argument(
+          fmt::format("'{}' must be a pressure within [0, 10 MPa], or -1 for none", name(margin_key)));
+  }
+  return c;
+}
+
+std::vector<Region3DriveCell> read_region3_drive_cells(const json& st) {
+  const bool single = st.contains("region3_drive") || st.contains("region3_drive_oil_c") || st.contains("region3_drive_margin_pa");
+  std::vector<Region3DriveCell> cells;
+  if (!st.contains("region3_drive_cells")) {
+    if (!single) return cells;
+    const Region3DriveCell c = read_region3_drive_cell(st, "region3_drive", "region3_drive_oil_c", "region3_drive_margin_pa",
+                                                       [](const char* k) { return std::string(k); });
+    if (c.trusted || c.margin_pa >= 0) cells.push_back(c);  // else nothing was learned in it
+    return cells;
+  }
+  if (single)
+    throw std::invalid_argument(
+        "'region3_drive_cells' and the single cell's 'region3_drive' / 'region3_drive_oil_c' / "
+        "'region3_drive_margin_pa' are both present: a file holds one or the other");
+  const json& a = st["region3_drive_cells"];
+  if (!a.is_array()) throw std::invalid_argument("'region3_drive_cells' must be an array");
+  if (a.size() > kRegion3DriveCells)
+    throw std::invalid_argument(fmt::format("'region3_drive_cells' holds {} cells, at most {}", a.size(), kRegion3DriveCells));
+  for (size_t i = 0; i < a.size(); ++i) {
+    if (!a[i].is_object()) throw std::invalid_argument(fmt::format("'region3_drive_cells[{}]' must be an object", i));
+    cells.push_back(read_region3_drive_cell(a[i], "trusted", "oil_c", "margin_pa",
+                                            [i](const char* k) { return fmt::format("region3_drive_cells[{}].{}", i, k); }));
+  }
+  return cells;
+}
+
 json state_json(const LearnedState& s) {
   json j{{"k1", s.k1},
               {"k2", s.k2},
@@ -208,9 +271,7 @@ json state_json(const LearnedState& s) {
               {"p_s_samples_pa", s.p_s_samples_pa},
               {"boost_cap_s", s.boost_cap_s},
               {"contact_samples_s", s.contact_samples_s},
-              {"region3_drive", s.region3_drive},
-              {"region3_drive_oil_c", std::isfinite(s.region3_drive_oil_c) ? json(s.region3_drive_oil_c) : json(nullptr)},
-              {"region3_drive_margin_pa", s.region3_drive_margin_pa},
+              {"region3_drive_cells", region3_drive_cells_json(s.region3_drive_cells)},
               {"jacobian", matrix(s.jacobian)},
               {"covariance", json::array({matrix(s.covariance[0]), matrix(s.covariance[1])})},
               {"shifts", s.shifts},
@@ -245,10 +306,8 @@ bool AdapterMemory::operator==(const AdapterMemory& o) const {
 bool LearnedState::operator==(const LearnedState& o) const {
   return adapter == o.adapter && k1 == o.k1 && k2 == o.k2 && f0_n == o.f0_n && eps_s_pa == o.eps_s_pa && p_s_pa == o.p_s_pa &&
          s2_paps == o.s2_paps && p_s_samples_pa == o.p_s_samples_pa && boost_cap_s == o.boost_cap_s &&
-         contact_samples_s == o.contact_samples_s && region3_drive == o.region3_drive &&
-         (region3_drive_oil_c == o.region3_drive_oil_c ||
-          (std::isnan(region3_drive_oil_c) && std::isnan(o.region3_drive_oil_c))) &&
-         region3_drive_margin_pa == o.region3_drive_margin_pa && jacobian == o.jacobian &&
+         contact_samples_s == o.contact_samples_s && region3_drive_cells == o.region3_drive_cells &&
+         jacobian == o.jacobian &&
          covariance[0] == o.covariance[0] && covariance[1] == o.covariance[1] && shifts == o.shifts &&
          table_version == o.table_version;
 }
@@ -318,24 +377,7 @@ LoadResult parse_learned_state(const std::string& text, const std::string& sourc
       s.boost_cap_s = st["boost_cap_s"].get<double>();
       if (!std::isfinite(s.boost_cap_s) || s.boost_cap_s > 10) throw std::invalid_argument("'boost_cap_s' must be below 10 s");
     }
-    if (st.contains("region3_drive")) {
-      if (!st["region3_drive"].is_boolean()) throw std::invalid_argument("'region3_drive' must be true or false");
-      s.region3_drive = st["region3_drive"].get<bool>();
-    }
-    // Kept since session 14: absent or null, the trust holds in any oil (as before).
-    if (st.contains("region3_drive_oil_c") && !st["region3_drive_oil_c"].is_null()) {
-      const json& v = st["region3_drive_oil_c"];
-      s.region3_drive_oil_c = v.is_number() ? v.get<double>() : std::nan("");
-      if (!(s.region3_drive_oil_c > -40 && s.region3_drive_oil_c < 160))
-        throw std::invalid_argument("'region3_drive_oil_c' must be an oil temperature within (-40, 160) degC, or null");
-    }
-    if (st.contains("region3_drive_margin_pa")) {
-      const json& v = st["region3_drive_margin_pa"];
-      s.region3_drive_margin_pa = v.is_number() ? v.get<double>() : std::nan("");
-      if (!std::isfinite(s.region3_drive_margin_pa) || s.region3_drive_margin_pa > 10e6 ||
-          (s.region3_drive_margin_pa < 0 && s.region3_drive_margin_pa != -1))
-        throw std::invalid_argument("'region3_drive_margin_pa' must be a pressure within [0, 10 MPa], or -1 for none");
-    }
+    s.region3_drive_cells = read_region3_drive_cells(st);
     if (st.contains("contact_samples_s")) {
       s.contact_samples_s = st["contact_samples_s"].get<std::vector<double>>();
       if (s.contact_samples_s.size() > 256) throw std::invalid_argument("'contact_samples_s' holds more than 256 entries");

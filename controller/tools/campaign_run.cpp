@@ -187,6 +187,8 @@ int main(int argc, char** argv) {
                        {"region3_drive_pa", loops.region3_drive_pa},
                        {"region3_drive_step_down_pa", loops.region3_drive_step_down_pa},
                        {"region3_drive_step_up_pa", loops.region3_drive_step_up_pa},
+                       {"region3_drive_oil_band_c", loops.region3_drive_oil_band_c},
+                       {"region3_drive_cell_c", loops.region3_drive_cell_c},
                        {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},
                        {"first_boost_cap_s", cfg.controller.shaper.first_boost_cap_s},
                        {"stroke_max_s", cfg.controller.shaper.stroke_max_s},

@@ -439,7 +439,7 @@ TEST(ClosedLoop, TheRegion3DriveCutsTheDipAndKeepsTheModelsT34) {
         ++f.n;
       }
       learn(r, cs, cp);
-      drive_next = cs.theta1.region3_drive && cp.loops.region3_drive_pa > 0;
+      drive_next = region3_drive_trusted(cs.theta1, m.oil_temp_c, cp.loops) && cp.loops.region3_drive_pa > 0;
     };
     const auto r = harness::run_closed_loop(cfg);
     for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
@@ -490,7 +490,7 @@ TEST(ClosedLoop, TheRegion3DrivesMarginComesDownWhereTheModelMissesTheDrivenT34)
         ++f.n;
       }
       learn(r, cs, cp);
-      f.margin_pa = controller::region3_drive_margin_pa(cs.theta1, cp.loops);
+      f.margin_pa = controller::region3_drive_margin_pa(cs.theta1, m.oil_temp_c, cp.loops);
     };
     const auto r = harness::run_closed_loop(cfg);
     for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
@@ -759,6 +759,7 @@ TEST(ClosedLoop, ShiftsAcrossOilTemperaturesKeepTheFillsAndTheModelRight) {
     cfg.plant.sequence.oil_temperatures_c = {80, 95, 110};
     cfg.controller.shaper.cap_follows_temperature = follow;
     cfg.controller.loops.region3_drive_oil_band_c = follow ? 5.0 : 200.0;
+    cfg.controller.loops.region3_drive_cell_c = follow ? 5.0 : 200.0;  // one trust, any oil
     controller::AdapterParams ap;
     ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
     ap.temperature_group_c = follow ? 5.0 : 0.0;
@@ -788,4 +789,53 @@ TEST(ClosedLoop, ShiftsAcrossOilTemperaturesKeepTheFillsAndTheModelRight) {
   EXPECT_GE(flat.overdue, 3);
   EXPECT_LT(follows.model_ms, 3.0);
   EXPECT_LT(follows.model_ms, 0.4 * flat.model_ms);
+}
+
+// The Region-3 drive's trust and margin are kept per oil (shift_controller.hpp,
+// learn_region3_drive): with the oil at 80 / 95 / 110 degC in turn each oil's shifts earn
+// and use their own, so the drive runs as it does at one oil, and the dip is as much
+// shallower than without it. (With one trust for all oils, a trust earned at 80 drove the
+// next shift at 95 against a plate the model put elsewhere, and the band then left the drive
+// off on every shift.)
+TEST(ClosedLoop, TheRegion3DriveKeepsATrustInEachOil) {
+  struct Run {
+    int driven = 0, n = 0;
+    double dip_nm = 0, abs_e34_ms = 0;
+    size_t cells = 0;
+  };
+  auto run = [](double drive_pa) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.repetitions = 24;
+    cfg.plant.sequence.oil_temperatures_c = {80, 95, 110};
+    cfg.controller.loops.region3_drive_pa = drive_pa;
+    controller::AdapterParams ap;
+    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
+    auto learn = harness::learning_hook(ap);
+    Run out;
+    cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
+      const auto& m = r.summary;
+      EXPECT_FALSE(m.aborted) << m.abort_reason;
+      if (m.index >= 9) {
+        out.driven += m.region3_driven;
+        out.dip_nm += r.truth_quality.torque_dip_nm;
+        out.abs_e34_ms += 1e3 * std::abs(m.t34_hat_s - m.t34_s);
+        ++out.n;
+      }
+      learn(r, cs, cp);
+      out.cells = cs.theta1.region3_drive_cells.size();
+    };
+    EXPECT_EQ(harness::run_closed_loop(cfg).shifts.size(), 24u);
+    out.dip_nm /= out.n;
+    out.abs_e34_ms /= out.n;
+    std::printf("oil 80/95/110 degC, Region-3 drive %s: driven %d of %d shifts (9-23), true dip %.1f N m, "
+                "|model - detected t34| %.1f ms, %zu cells\n",
+                drive_pa > 0 ? "on" : "off", out.driven, out.n, out.dip_nm, out.abs_e34_ms, out.cells);
+    return out;
+  };
+  const Run on = run(controller::ClosedLoopParams{}.region3_drive_pa), off = run(0);
+  EXPECT_EQ(on.cells, 3u);  // one per oil
+  EXPECT_GE(on.driven, 0.6 * on.n);
+  EXPECT_EQ(off.driven, 0);
+  EXPECT_LT(on.dip_nm, off.dip_nm - 1.5);
+  EXPECT_LT(on.abs_e34_ms, 3.0);  // the model's t34 holds under the drive in each oil
 }

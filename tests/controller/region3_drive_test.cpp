@@ -1,8 +1,8 @@
-// The Region-3 drive's learned margin (closed_loop.hpp, shift_controller.hpp
-// learn_region3_drive): a driven shift whose model t34 missed the detected one lowers it, one
-// that held raises it slowly, an undriven or aborted shift leaves it, and the configured
-// margin bounds it both as the start and as the ceiling; the trust holds in the oil it was
-// earned in.
+// The Region-3 drive's adaptive table over the oil (closed_loop.hpp, shift_controller.hpp
+// learn_region3_drive): in each oil's cell a driven shift whose model t34 missed the detected
+// one lowers the margin, one that held raises it slowly, an undriven or aborted shift leaves
+// it, and the configured margin bounds it both as the start and as the ceiling; the trust
+// holds in the oil it was earned in, and each oil keeps its own.
 #include "clutch_hil/controller/shift_controller.hpp"
 
 #include <gtest/gtest.h>
@@ -12,11 +12,12 @@
 using namespace clutch_hil::controller;
 
 namespace {
-ShiftSummary shift(bool driven, double model_minus_detected_t34_s) {
+ShiftSummary shift(bool driven, double model_minus_detected_t34_s, double oil_c = 80) {
   ShiftSummary m;
   m.t34_s = 0.230;
   m.t34_hat_s = m.t34_s + model_minus_detected_t34_s;
   m.region3_driven = driven;
+  m.oil_temp_c = oil_c;
   return m;
 }
 }  // namespace
@@ -25,13 +26,14 @@ TEST(Region3Drive, StartsAtTheConfiguredMarginWhichAlsoBoundsWhatIsLearned) {
   ClosedLoopParams p;
   p.region3_drive_pa = 100e3;
   Theta1 th;
-  EXPECT_EQ(region3_drive_margin_pa(th, p), 100e3);  // nothing learned yet
-  th.region3_drive_margin_pa = 60e3;
-  EXPECT_EQ(region3_drive_margin_pa(th, p), 60e3);
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 100e3);  // nothing learned yet
+  th.region3_drive_cells = {{80.0, true, 60e3}};
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 60e3);
+  EXPECT_EQ(region3_drive_margin_pa(th, 100, p), 100e3);  // nothing learned in that oil
   p.region3_drive_pa = 40e3;  // a calibrator lowers the bound: it holds over a learned value
-  EXPECT_EQ(region3_drive_margin_pa(th, p), 40e3);
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 40e3);
   p.region3_drive_pa = 0;  // off
-  EXPECT_EQ(region3_drive_margin_pa(th, p), 0);
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 0);
 }
 
 TEST(Region3Drive, AMissLowersTheMarginAHoldRaisesItSlowly) {
@@ -42,59 +44,119 @@ TEST(Region3Drive, AMissLowersTheMarginAHoldRaisesItSlowly) {
   p.region3_drive_trust_s = 0.005;
   Theta1 th;
   th = learn_region3_drive(th, shift(true, 0.009), p);  // driven, model 9 ms late
-  EXPECT_EQ(th.region3_drive_margin_pa, 85e3);
-  EXPECT_FALSE(th.region3_drive);  // and the next shift is not driven
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 85e3);
+  EXPECT_FALSE(region3_drive_trusted(th, 80, p));  // and the next shift is not driven
   th = learn_region3_drive(th, shift(false, 0.001), p);  // undriven, held: trusted again, margin kept
-  EXPECT_EQ(th.region3_drive_margin_pa, 85e3);
-  EXPECT_TRUE(th.region3_drive);
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 85e3);
+  EXPECT_TRUE(region3_drive_trusted(th, 80, p));
   th = learn_region3_drive(th, shift(true, -0.004), p);  // driven, held (either side)
-  EXPECT_DOUBLE_EQ(th.region3_drive_margin_pa, 86e3);
-  EXPECT_TRUE(th.region3_drive);
+  EXPECT_DOUBLE_EQ(region3_drive_margin_pa(th, 80, p), 86e3);
+  EXPECT_TRUE(region3_drive_trusted(th, 80, p));
   for (int i = 0; i < 30; ++i) th = learn_region3_drive(th, shift(true, 0.0), p);
-  EXPECT_EQ(th.region3_drive_margin_pa, 100e3);  // never above the configured margin
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 100e3);  // never above the configured margin
   for (int i = 0; i < 10; ++i) th = learn_region3_drive(th, shift(true, -0.008), p);
-  EXPECT_EQ(th.region3_drive_margin_pa, 0);  // nor below nothing
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 0);  // nor below nothing
+  EXPECT_EQ(th.region3_drive_cells.size(), 1u);  // one oil, one cell
 }
 
-// The trust is where the model put the plates in the last shift's oil: a shift in other oil
-// is not driven by it (and teaches the trust in its own oil for the next).
-TEST(Region3Drive, TheTrustHoldsInTheOilItWasEarnedIn) {
+// The trust is where the model put the plates in that oil: a shift in other oil is not
+// driven by it, and teaches its own oil's cell. With the oil at 80 / 95 / 110 degC in turn,
+// each oil's trust and margin are its own.
+TEST(Region3Drive, EachOilKeepsItsOwnTrustAndMargin) {
   ClosedLoopParams p;
   p.region3_drive_oil_band_c = 5;
-  ShiftSummary held = shift(false, 0.001);
-  held.oil_temp_c = 95;
-  Theta1 th = learn_region3_drive(Theta1{}, held, p);
-  EXPECT_EQ(th.region3_drive_oil_c, 95);
+  Theta1 th = learn_region3_drive(Theta1{}, shift(false, 0.001, 95), p);
   EXPECT_TRUE(region3_drive_trusted(th, 95, p));
   EXPECT_TRUE(region3_drive_trusted(th, 99, p));
   EXPECT_FALSE(region3_drive_trusted(th, 80, p));
   EXPECT_FALSE(region3_drive_trusted(th, 110, p));
-  p.region3_drive_oil_band_c = 200;  // any oil
-  EXPECT_TRUE(region3_drive_trusted(th, 80, p));
-  p.region3_drive_oil_band_c = 5;
-  // A trust restored from a file that did not keep its oil holds in any oil, as it did.
-  th.region3_drive_oil_c = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_TRUE(region3_drive_trusted(th, 110, p));
-  // No trust, no drive, whatever the oil.
-  ShiftSummary missed = shift(false, 0.009);
-  missed.oil_temp_c = 110;
-  th = learn_region3_drive(th, missed, p);
+  // A miss at 110 and a driven miss at 80 do not touch 95's cell.
+  th = learn_region3_drive(th, shift(false, 0.009, 110), p);
+  th = learn_region3_drive(th, shift(true, 0.009, 80), p);
+  ASSERT_EQ(th.region3_drive_cells.size(), 3u);
+  EXPECT_TRUE(region3_drive_trusted(th, 95, p));
   EXPECT_FALSE(region3_drive_trusted(th, 110, p));
+  EXPECT_FALSE(region3_drive_trusted(th, 80, p));
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 100e3 - 15e3);
+  EXPECT_EQ(region3_drive_margin_pa(th, 95, p), 100e3);
+  // A new oil's cell starts untrusted with the nearest oil's margin (Region 3's length is
+  // the same in any oil).
+  th = learn_region3_drive(th, shift(false, 0.009, 72), p);
+  ASSERT_EQ(th.region3_drive_cells.size(), 4u);
+  EXPECT_EQ(th.region3_drive_cells.back().oil_c, 72);
+  EXPECT_FALSE(region3_drive_trusted(th, 72, p));
+  EXPECT_EQ(region3_drive_margin_pa(th, 72, p), 85e3);
+  // A shift within the band of two cells teaches the nearer, which moves to its oil; the
+  // other, now within the band of it, is dropped (the newer says it for that oil).
+  th = learn_region3_drive(th, shift(false, 0.001, 77), p);  // 80's cell (3 away), not 72's (5)
+  ASSERT_EQ(th.region3_drive_cells.size(), 3u);
+  EXPECT_EQ(th.region3_drive_cells.back().oil_c, 77);
+  EXPECT_TRUE(region3_drive_trusted(th, 77, p));
+  EXPECT_EQ(region3_drive_margin_pa(th, 77, p), 85e3);
+  EXPECT_TRUE(region3_drive_trusted(th, 73, p));  // 77's cell answers for 72's oil now
+  p.region3_drive_oil_band_c = 200;  // any oil: the nearest cell answers
+  EXPECT_TRUE(region3_drive_trusted(th, 60, p));
+}
+
+// A cell read from a file that did not keep its oil answers for any oil, as it did, until
+// a shift teaches it (then it is that shift's oil's).
+TEST(Region3Drive, ACellWithoutItsOilAnswersForAnyOilUntilTaught) {
+  ClosedLoopParams p;
+  Theta1 th;
+  th.region3_drive_cells = {{std::numeric_limits<double>::quiet_NaN(), true, 70e3}};
+  EXPECT_TRUE(region3_drive_trusted(th, 110, p));
+  EXPECT_EQ(region3_drive_margin_pa(th, 40, p), 70e3);
+  th = learn_region3_drive(th, shift(false, 0.009, 110), p);
+  ASSERT_EQ(th.region3_drive_cells.size(), 1u);
+  EXPECT_EQ(th.region3_drive_cells[0].oil_c, 110);
+  EXPECT_FALSE(region3_drive_trusted(th, 110, p));
+  EXPECT_EQ(region3_drive_margin_pa(th, 110, p), 70e3);
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 100e3);  // elsewhere nothing is known now
+}
+
+// The table is bounded: beyond kRegion3DriveCells oils the least recently taught goes.
+TEST(Region3Drive, TheTableForgetsTheLeastRecentlyTaughtOil) {
+  ClosedLoopParams p;
+  p.region3_drive_oil_band_c = 1;
+  p.region3_drive_cell_c = 1;
+  Theta1 th;
+  for (size_t i = 0; i <= kRegion3DriveCells; ++i) th = learn_region3_drive(th, shift(false, 0.001, 2.0 * i), p);
+  EXPECT_EQ(th.region3_drive_cells.size(), kRegion3DriveCells);
+  EXPECT_FALSE(region3_drive_trusted(th, 0, p));
+  EXPECT_TRUE(region3_drive_trusted(th, 2, p));
+  EXPECT_TRUE(region3_drive_trusted(th, 2.0 * kRegion3DriveCells, p));
 }
 
 TEST(Region3Drive, AnAbortedOrUndetectedShiftTeachesNothingAboutTheMargin) {
   ClosedLoopParams p;
   Theta1 th;
-  th.region3_drive_margin_pa = 70e3;
-  th.region3_drive = true;
+  th.region3_drive_cells = {{80.0, true, 70e3}};
   ShiftSummary aborted = shift(true, 0.020);
   aborted.aborted = true;
   Theta1 n = learn_region3_drive(th, aborted, p);
-  EXPECT_EQ(n.region3_drive_margin_pa, 70e3);
-  EXPECT_FALSE(n.region3_drive);  // nor is the next one driven
+  EXPECT_EQ(region3_drive_margin_pa(n, 80, p), 70e3);
+  EXPECT_FALSE(region3_drive_trusted(n, 80, p));  // nor is the next one driven
   ShiftSummary no_t34 = shift(true, 0.020);
   no_t34.t34_s = -1;
   n = learn_region3_drive(th, no_t34, p);
-  EXPECT_EQ(n.region3_drive_margin_pa, 70e3);
-  EXPECT_FALSE(n.region3_drive);
+  EXPECT_EQ(region3_drive_margin_pa(n, 80, p), 70e3);
+  EXPECT_FALSE(region3_drive_trusted(n, 80, p));
+}
+
+// With cells as wide as any oil range the table is one cell following the last shift's
+// oil: the trust is the last shift's, within the band of its oil, and the margin is one for
+// all oils (the drive as it was before session 15).
+TEST(Region3Drive, OneWideCellIsTheLastShiftsTrust) {
+  ClosedLoopParams p;
+  p.region3_drive_oil_band_c = 5;
+  p.region3_drive_cell_c = 200;
+  Theta1 th = learn_region3_drive(Theta1{}, shift(true, 0.009, 80), p);  // a driven miss at 80
+  th = learn_region3_drive(th, shift(false, 0.001, 95), p);             // held at 95
+  ASSERT_EQ(th.region3_drive_cells.size(), 1u);
+  EXPECT_TRUE(region3_drive_trusted(th, 95, p));
+  EXPECT_FALSE(region3_drive_trusted(th, 80, p));  // 80's own shift is forgotten
+  EXPECT_EQ(region3_drive_margin_pa(th, 95, p), 85e3);  // the one margin, learned at 80
+  th = learn_region3_drive(th, shift(false, 0.009, 110), p);
+  EXPECT_FALSE(region3_drive_trusted(th, 95, p));
+  EXPECT_FALSE(region3_drive_trusted(th, 110, p));
 }

@@ -13,6 +13,9 @@
 #include <functional>
 #include <fstream>
 #include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 using namespace clutch_hil::controller;
 namespace fs = std::filesystem;
@@ -29,9 +32,7 @@ LearnedState sample() {
   s.p_s_samples_pa = {1.21e5, 1.24e5, 1.235e5};
   s.boost_cap_s = 0.1234;
   s.contact_samples_s = {0.121, 0.1274, 0.125};
-  s.region3_drive = true;
-  s.region3_drive_margin_pa = 85e3;
-  s.region3_drive_oil_c = 95;
+  s.region3_drive_cells = {{80.0, false, -1}, {95.0, true, 85e3}};
   s.jacobian << -1e9, -2e6, 3e-4, -4e9, -5e6, 6e-4;
   s.covariance[0] = Eigen::Matrix3d::Identity() * 0.5;
   s.covariance[1](0, 1) = s.covariance[1](1, 0) = 0.1;
@@ -208,71 +209,107 @@ std::string checksummed(nlohmann::json doc) {
   return doc.dump(2) + "\n";
 }
 
-TEST_F(StoreTest, TheRegion3DriveFlagIsKeptAndAFileWithoutItReadsAsOff) {
+TEST_F(StoreTest, TheRegion3DriveCellsAreKeptAndABadCellIsRefusedByName) {
   const LearnedState s = sample();
   save_learned_state(path_, s);
-  ASSERT_TRUE(load_learned_state(path_).state->region3_drive);
-  nlohmann::json doc = nlohmann::json::parse(serialize_learned_state(s));
-  write(checksummed(doc));  // the forging itself is sound
+  const LoadResult r = load_learned_state(path_);
+  ASSERT_EQ(r.status, LoadStatus::kOk) << r.message;
+  ASSERT_EQ(r.state->region3_drive_cells.size(), 2u);
+  EXPECT_EQ(r.state->region3_drive_cells[1].oil_c, 95);
+  EXPECT_TRUE(r.state->region3_drive_cells[1].trusted);
+  EXPECT_EQ(r.state->region3_drive_cells[1].margin_pa, 85e3);
+  const nlohmann::json good = nlohmann::json::parse(serialize_learned_state(s));
+  write(checksummed(good));  // the forging itself is sound
   ASSERT_EQ(load_learned_state(path_).status, LoadStatus::kOk) << load_learned_state(path_).message;
-  // Files written before the flag (within version 2) lack the key: no drive.
-  doc["state"].erase("region3_drive");
+  // A null oil is a cell for any oil, and round-trips as such.
+  nlohmann::json doc = good;
+  doc["state"]["region3_drive_cells"][0]["oil_c"] = nullptr;
   write(checksummed(doc));
-  const LoadResult old = load_learned_state(path_);
-  ASSERT_EQ(old.status, LoadStatus::kOk) << old.message;
-  EXPECT_FALSE(old.state->region3_drive);
-  // Not a boolean: refused, naming the key.
-  doc["state"]["region3_drive"] = "yes";
-  write(checksummed(doc));
-  const LoadResult bad = load_learned_state(path_);
-  EXPECT_EQ(bad.status, LoadStatus::kInvalid);
-  EXPECT_NE(bad.message.find("'region3_drive' must be true or false"), std::string::npos) << bad.message;
+  const LoadResult any = load_learned_state(path_);
+  ASSERT_EQ(any.status, LoadStatus::kOk) << any.message;
+  EXPECT_TRUE(std::isnan(any.state->region3_drive_cells[0].oil_c));
+  save_learned_state(path_, *any.state);
+  EXPECT_TRUE(load_learned_state(path_).state == *any.state);
+  const std::vector<std::pair<std::function<void(nlohmann::json&)>, std::string>> bad = {
+      {[](nlohmann::json& c) { c[1]["trusted"] = "yes"; }, "'region3_drive_cells[1].trusted' must be true or false"},
+      {[](nlohmann::json& c) { c[1]["oil_c"] = 200.0; }, "'region3_drive_cells[1].oil_c' must be an oil temperature"},
+      {[](nlohmann::json& c) { c[1]["oil_c"] = "95 degC"; }, "'region3_drive_cells[1].oil_c' must be an oil temperature"},
+      {[](nlohmann::json& c) { c[1]["margin_pa"] = -5e3; }, "'region3_drive_cells[1].margin_pa' must be a pressure"},
+      {[](nlohmann::json& c) { c[1]["margin_pa"] = 1e9; }, "'region3_drive_cells[1].margin_pa' must be a pressure"},
+      {[](nlohmann::json& c) { c[0] = 80.0; }, "'region3_drive_cells[0]' must be an object"},
+      {[](nlohmann::json& c) { c = "none"; }, "'region3_drive_cells' must be an array"},
+      {[](nlohmann::json& c) {
+         for (int i = 0; i < 40; ++i) c.push_back(c[0]);
+       },
+       "'region3_drive_cells' holds 42 cells, at most 32"},
+  };
+  for (const auto& [forge, message] : bad) {
+    doc = good;
+    forge(doc["state"]["region3_drive_cells"]);
+    write(checksummed(doc));
+    const std::string before = read();
+    const LoadResult refused = load_learned_state(path_);
+    EXPECT_EQ(refused.status, LoadStatus::kInvalid) << message;
+    EXPECT_NE(refused.message.find(message), std::string::npos) << refused.message;
+    EXPECT_EQ(read(), before);  // left as it was
+  }
 }
 
-TEST_F(StoreTest, TheRegion3DrivesOilIsKeptAndAFileWithoutItTrustsAnyOil) {
-  const LearnedState s = sample();
-  save_learned_state(path_, s);
-  ASSERT_EQ(load_learned_state(path_).state->region3_drive_oil_c, 95);
-  nlohmann::json doc = nlohmann::json::parse(serialize_learned_state(s));
-  // Files written before the oil was kept lack the key, and null is "not kept": NaN.
+// Files written in sessions 10-14 held one cell as keys of the state: "region3_drive" (its
+// trust), "region3_drive_oil_c" (its oil; absent or null: any oil) and
+// "region3_drive_margin_pa" (-1 or absent: none learned).
+TEST_F(StoreTest, AFileWithTheSingleCellsKeysReadsAsOneCell) {
+  nlohmann::json doc = nlohmann::json::parse(serialize_learned_state(sample()));
+  nlohmann::json& st = doc["state"];
+  st.erase("region3_drive_cells");
+  st["region3_drive"] = true;
+  st["region3_drive_oil_c"] = 95.0;
+  st["region3_drive_margin_pa"] = 85e3;
+  auto load = [&] {
+    write(checksummed(doc));
+    return load_learned_state(path_);
+  };
+  LoadResult r = load();
+  ASSERT_EQ(r.status, LoadStatus::kOk) << r.message;
+  ASSERT_EQ(r.state->region3_drive_cells.size(), 1u);
+  EXPECT_TRUE((r.state->region3_drive_cells[0] == Region3DriveCell{95.0, true, 85e3}));
+  // Saved again, it is a table of one cell.
+  save_learned_state(path_, *r.state);
+  EXPECT_TRUE(load_learned_state(path_).state == *r.state);
   for (bool erase : {true, false}) {
-    if (erase) doc["state"].erase("region3_drive_oil_c");
-    else doc["state"]["region3_drive_oil_c"] = nullptr;
-    write(checksummed(doc));
-    const LoadResult old = load_learned_state(path_);
-    ASSERT_EQ(old.status, LoadStatus::kOk) << old.message;
-    EXPECT_TRUE(std::isnan(old.state->region3_drive_oil_c));
-    // And it round-trips as such.
-    save_learned_state(path_, *old.state);
-    EXPECT_TRUE(load_learned_state(path_).state == *old.state);
+    if (erase) st.erase("region3_drive_oil_c");
+    else st["region3_drive_oil_c"] = nullptr;
+    r = load();
+    ASSERT_EQ(r.status, LoadStatus::kOk) << r.message;
+    ASSERT_EQ(r.state->region3_drive_cells.size(), 1u);
+    EXPECT_TRUE(std::isnan(r.state->region3_drive_cells[0].oil_c));  // a trust for any oil, as it was
   }
-  for (const nlohmann::json& v : {nlohmann::json(200.0), nlohmann::json(-60.0), nlohmann::json("95 degC")}) {
-    doc["state"]["region3_drive_oil_c"] = v;
-    write(checksummed(doc));
-    const LoadResult bad = load_learned_state(path_);
-    EXPECT_EQ(bad.status, LoadStatus::kInvalid) << v;
-    EXPECT_NE(bad.message.find("'region3_drive_oil_c' must be an oil temperature"), std::string::npos) << bad.message;
-  }
-}
-
-TEST_F(StoreTest, TheRegion3DriveMarginIsKeptAndAFileWithoutItStartsFromTheConfiguredOne) {
-  const LearnedState s = sample();
-  save_learned_state(path_, s);
-  ASSERT_EQ(load_learned_state(path_).state->region3_drive_margin_pa, 85e3);
-  nlohmann::json doc = nlohmann::json::parse(serialize_learned_state(s));
-  // Files written before the margin was learned lack the key: none learned (-1).
-  doc["state"].erase("region3_drive_margin_pa");
-  write(checksummed(doc));
-  const LoadResult old = load_learned_state(path_);
-  ASSERT_EQ(old.status, LoadStatus::kOk) << old.message;
-  EXPECT_EQ(old.state->region3_drive_margin_pa, -1);
-  // Negative (other than -1), absurd or not a number: refused, naming the key.
-  for (const nlohmann::json& v : {nlohmann::json(-5e3), nlohmann::json(1e9), nlohmann::json("85 kPa")}) {
-    doc["state"]["region3_drive_margin_pa"] = v;
-    write(checksummed(doc));
-    const LoadResult bad = load_learned_state(path_);
-    EXPECT_EQ(bad.status, LoadStatus::kInvalid) << v;
-    EXPECT_NE(bad.message.find("'region3_drive_margin_pa' must be a pressure"), std::string::npos) << bad.message;
+  st.erase("region3_drive_margin_pa");
+  r = load();
+  ASSERT_EQ(r.status, LoadStatus::kOk) << r.message;
+  EXPECT_EQ(r.state->region3_drive_cells.at(0).margin_pa, -1);
+  st["region3_drive"] = false;  // nothing learned in the cell: none
+  r = load();
+  ASSERT_EQ(r.status, LoadStatus::kOk) << r.message;
+  EXPECT_TRUE(r.state->region3_drive_cells.empty());
+  st.erase("region3_drive");  // files from before the drive: none
+  r = load();
+  ASSERT_EQ(r.status, LoadStatus::kOk) << r.message;
+  EXPECT_TRUE(r.state->region3_drive_cells.empty());
+  const std::vector<std::pair<std::function<void(nlohmann::json&)>, std::string>> bad = {
+      {[](nlohmann::json& s) { s["region3_drive"] = "yes"; }, "'region3_drive' must be true or false"},
+      {[](nlohmann::json& s) { s["region3_drive_oil_c"] = -60.0; }, "'region3_drive_oil_c' must be an oil temperature"},
+      {[](nlohmann::json& s) { s["region3_drive_margin_pa"] = "85 kPa"; }, "'region3_drive_margin_pa' must be a pressure"},
+      {[](nlohmann::json& s) { s["region3_drive_cells"] = nlohmann::json::array(); s["region3_drive"] = true; },
+       "'region3_drive_cells' and the single cell's"},
+  };
+  const nlohmann::json base = st;
+  for (const auto& [forge, message] : bad) {
+    st = base;
+    forge(st);
+    r = load();
+    EXPECT_EQ(r.status, LoadStatus::kInvalid) << message;
+    EXPECT_NE(r.message.find(message), std::string::npos) << r.message;
   }
 }
 

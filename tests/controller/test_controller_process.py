@@ -53,10 +53,13 @@ def test_hil_lockstep_over_the_hub_and_the_learned_state_persists(hub, tmp_path)
     assert store.exists()
     saved = json.loads(store.read_text())
     assert saved["version"] == 2 and len(saved["state"]["adapter"]["window"]) == 2
+    # The Region-3 drive's table: one cell, in the plant's 80 degC oil.
+    cells = saved["state"]["region3_drive_cells"]
+    assert len(cells) == 1 and cells[0]["oil_c"] == 80 and isinstance(cells[0]["trusted"], bool), cells
     # The next run starts from what the first learned, the adapter's memory with it.
     ctl2, _, _ = hil_run(hub, tmp_path, store, shifts=1, tag="b")
     assert re.search(r"learned state v2 from 2 shifts loaded .*; adapter memory restored \(2 shifts in its window, "
-                     r"2 updates\)", ctl2.stderr), ctl2.stderr
+                     r"2 updates\); the Region-3 drive by oil: 80 degC (trusted|not trusted), margin ", ctl2.stderr), ctl2.stderr
     assert len(json.loads(store.read_text())["state"]["adapter"]["window"]) == 3
 
 
@@ -147,6 +150,7 @@ def test_controller_config_takes_units(tmp_path):
     ("[shaper]\nboost_cap_from_approach = \"on\"\n", "shaper.boost_cap_from_approach must be true or false"),
     ("[shaper]\ncap_follows_temperature = 1\n", "shaper.cap_follows_temperature must be true or false"),
     ("[loops]\nregion3_drive_oil_band = \"5 ms\"\n", "'ms' is a time (s), but loops.region3_drive_oil_band is a temperature"),
+    ("[loops]\nregion3_drive_cell = \"5 kPa\"\n", "'kPa' is a pressure (Pa), but loops.region3_drive_cell is a temperature"),
     ("[adapter]\ntemperature_group = -5.0\n", "adapter.temperature_group must be a non-negative finite value"),
     ("[adapter]\ntemperature_group = \"5 kPa\"\n", "adapter.temperature_group"),
 ])

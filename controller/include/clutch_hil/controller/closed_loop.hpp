@@ -117,13 +117,22 @@ struct ClosedLoopParams {
   double region3_drive_step_down_pa = 15e3;
   double region3_drive_step_up_pa = 1e3;
   double region3_drive_trust_s = 0.005;
-  // The trust is the last shift's, and it says where the model put the plates in that
-  // shift's oil: a shift in oil more than this far from it is not driven (it still teaches
-  // the trust for the next). Why: with the oil at 80 / 95 / 110 degC in turn, a model whose
-  // t34 held at 80 drove the next shift's piston at 95 to the plates ~8 ms before the model
-  // said so, against the off-going clutch (breakaway 4-12 ms after t34, t34 read that late,
-  // dips 50-58 N m; campaign t34 p95 up to 20 ms). At one oil nothing changes; 200: any oil.
+  // The trust and the margin are kept per oil (Theta1::region3_drive_cells, a TCU's
+  // adaptive table): a shift is driven by the trust of the last shift in oil within
+  // region3_drive_oil_band_c of its own, and teaches the cell within region3_drive_cell_c of
+  // its oil (a new one where none is). The trust says where the model put the plates in that
+  // oil. Why the band: with the oil at 80 / 95 / 110 degC in turn, a model whose t34 held at
+  // 80 drove the next shift's piston at 95 to the plates ~8 ms before the model said so,
+  // against the off-going clutch (breakaway 4-12 ms after t34, t34 read that late, dips
+  // 50-58 N m; campaign t34 p95 up to 20 ms). Why the cells: with one cell following the
+  // last shift's oil (region3_drive_cell_c 200: as before session 15) the band then left the
+  // drive off on every shift, and the learned dip at 80 degC deeper than the baseline's on
+  // eight plants; with a cell per oil it is shallower on all nine, at a cost in energy and in
+  // the t34 read under the drive in hot oil (controller/README.md, session 15). At one oil, or
+  // with the oil moving by less than the cell from shift to shift, one cell follows it and
+  // either width is the same; band 200: any oil's nearest cell.
   double region3_drive_oil_band_c = 5.0;
+  double region3_drive_cell_c = 5.0;
   double region3_drive_over_boost_s = 0.010;
   double lock_slip_radps = 2.0;
   double lock_pa = 1.2e6;

@@ -2,15 +2,15 @@
 //
 // After each shift: theta1's stroke pressure joins its average (shaper.hpp, section 3.4),
 // the declared contact joins the boost cap's median (shaper.hpp, learn_boost_cap), whether
-// the model's t34 held decides the next shift's Region-3 drive and, after a driven shift,
-// its margin (closed_loop.hpp, learn_region3_drive), and
+// the model's t34 held decides the next Region-3 drive in this shift's oil and, after a
+// driven shift, that oil's margin (closed_loop.hpp, learn_region3_drive), and
 // where both times were detected and modelled the shift is the adapter's evidence for
 // theta0 = {K1, K2, F0} (adapter.hpp, section 3.3); when theta0 moves, theta1's stroke
 // pressure follows it. The controller binary and the in-process harness run this one
 // function, so what a campaign measures is what the binary does.
 //
 // Persistence (store.hpp): learned_state_of() takes everything the next shift's learning
-// depends on (theta0; theta1 with the boost cap's samples and the drive's flag and margin; the
+// depends on (theta0; theta1 with the boost cap's samples and the drive's cells per oil; the
 // Jacobian; the adapter's memory: its window of recent shifts, gain schedule, stall
 // bookkeeping), and apply_learned_state() puts it back, so a controller restarted between
 // two shifts learns exactly as one that was not (LearningTest, bit for bit).

@@ -14,12 +14,37 @@
 // again; the converged values of several shifts are averaged into the learned P_s.
 // A fixed calibrated strategy (boost time and P_s constants, section 3.2) is the baseline.
 #pragma once
+#include <cmath>
+#include <cstddef>
 #include <limits>
 #include <vector>
 
 #include "clutch_hil/controller/estimator.hpp"
 
 namespace clutch_hil::controller {
+
+inline constexpr size_t kRegion3DriveCells = 32;
+
+// Beyond the thesis: one cell of the Region-3 drive's adaptive table over the oil
+// (learn_region3_drive, shift_controller.hpp), as a TCU keeps its adaptive values per oil
+// temperature: what the last shift in this oil taught.
+struct Region3DriveCell {
+  // The oil of the last shift that taught the cell, degC; the cell answers for shifts in oil
+  // within ClosedLoopParams::region3_drive_oil_band_c of it (NaN: any oil, a cell read from
+  // a file written before the oil was kept).
+  double oil_c = std::numeric_limits<double>::quiet_NaN();
+  // That shift's model t34 held (within ClosedLoopParams::region3_drive_trust_s of the
+  // detected one), so a shift in this oil may drive the piston through Region 3 until the
+  // model says it is at the plates (closed_loop.hpp).
+  bool trusted = false;
+  // The drive's margin learned in this oil (Pa; < 0: none yet, the configured
+  // ClosedLoopParams::region3_drive_pa, which also bounds it).
+  double margin_pa = -1;
+  bool operator==(const Region3DriveCell& o) const {
+    return trusted == o.trusted && margin_pa == o.margin_pa &&
+           (oil_c == o.oil_c || (std::isnan(oil_c) && std::isnan(o.oil_c)));
+  }
+};
 
 struct Theta1 {
   double eps_s_pa = 3e3;
@@ -28,17 +53,9 @@ struct Theta1 {
   // Beyond the thesis: an upper limit on the boost learned from where the contact was
   // detected (learn_boost_cap); s from the fill's start, < 0: none yet.
   double boost_cap_s = -1;
-  // Beyond the thesis: the model's t34 held on the last shift (within
-  // ClosedLoopParams::region3_drive_trust_s of the detected one), so this shift may drive
-  // the piston through Region 3 until the model says it is at the plates (closed_loop.hpp).
-  bool region3_drive = false;
-  // The oil that last shift ran in, degC: the trust applies to shifts in oil within
-  // ClosedLoopParams::region3_drive_oil_band_c of it (NaN: any oil, as from files written
-  // before it was kept).
-  double region3_drive_oil_c = std::numeric_limits<double>::quiet_NaN();
-  // Beyond the thesis: the Region-3 drive's margin learned on this plant (Pa; < 0: none
-  // yet, the configured ClosedLoopParams::region3_drive_pa, which also bounds it).
-  double region3_drive_margin_pa = -1;
+  // The Region-3 drive's cells, at least region3_drive_oil_band_c apart, the most
+  // recently taught last (at most kRegion3DriveCells).
+  std::vector<Region3DriveCell> region3_drive_cells;
 };
 
 struct ShaperParams {

@@ -157,14 +157,20 @@ struct ControllerOutputs {
 ControllerState initial_controller_state(const ControllerParams& p, double t_s);
 ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in, const ControllerParams& p);
 
-// The Region-3 drive's margin for the next shift (Pa): the learned one within the
-// configured bound (closed_loop.hpp, region3_drive_pa).
-double region3_drive_margin_pa(const Theta1& th, const ClosedLoopParams& p);
-// Whether a shift in oil at oil_temp_c may be driven by the last shift's trust: its model t34
-// held, in oil within region3_drive_oil_band_c of this (any oil where that was not kept).
+// The Region-3 drive's adaptive table over the oil (Theta1::region3_drive_cells): the cell
+// that answers for a shift in oil at oil_temp_c, the one nearest within
+// region3_drive_oil_band_c (nullptr: none; nothing learned in this oil yet).
+const Region3DriveCell* region3_drive_cell(const Theta1& th, double oil_temp_c, const ClosedLoopParams& p);
+// The Region-3 drive's margin for a shift in this oil (Pa): its cell's learned one within
+// the configured bound (closed_loop.hpp, region3_drive_pa), the bound where none.
+double region3_drive_margin_pa(const Theta1& th, double oil_temp_c, const ClosedLoopParams& p);
+// Whether a shift in this oil may be driven: its cell's last shift's model t34 held.
 bool region3_drive_trusted(const Theta1& th, double oil_temp_c, const ClosedLoopParams& p);
-// After a shift: whether the next may drive Region 3 (the model's t34 held) and, if this
-// one was driven, its margin stepped down on a miss or up on a hold (closed_loop.hpp).
+// After a shift: its oil's cell (the nearest within region3_drive_cell_c; a new one where
+// none is, its margin the nearest oil's) learns whether the next shift in that oil may drive Region 3 (the
+// model's t34 held) and, if this one was driven, its margin stepped down on a miss or up on
+// a hold (closed_loop.hpp). The cell moves to this oil; cells it now overlaps are dropped,
+// and beyond kRegion3DriveCells the least recently taught.
 Theta1 learn_region3_drive(const Theta1& th, const ShiftSummary& m, const ClosedLoopParams& p);
 
 // What the adapter learns from one completed shift: e = model minus detected times (3.7)-(3.8),

@@ -9,7 +9,10 @@
 // update after one stepped on a single shift's errors at the full gain, the noise the
 // window and the gain schedule are there to average (learning.hpp; LearningTest). A
 // version-1 file (no "adapter") is still read: theta0, theta1 and the Jacobian from it, the
-// adapter's memory from empty. Writes are
+// adapter's memory from empty. The Region-3 drive's table is "region3_drive_cells" (per
+// cell "oil_c", null for any oil, "trusted", "margin_pa"); files of version 2 written before
+// session 15 held its one cell as "region3_drive", "region3_drive_oil_c" and
+// "region3_drive_margin_pa", and are read as that cell (a file with both is refused). Writes are
 // atomic (temporary file in the same folder, fsync, rename, fsync of the folder): a crash
 // leaves the old file or the new one, never half of one. A file that is missing, not
 // JSON, foreign, of another version, corrupt or with values out of range is refused with
@@ -27,6 +30,7 @@
 #include <vector>
 
 #include "clutch_hil/controller/adapter.hpp"
+#include "clutch_hil/controller/shaper.hpp"
 
 namespace clutch_hil::controller {
 
@@ -62,9 +66,8 @@ struct LearnedState {
   std::vector<double> p_s_samples_pa;  // stroke pressures learned in recent shifts (averaged)
   double boost_cap_s = -1;             // the boost's learned upper limit at 80 degC (-1: none; shaper.hpp)
   std::vector<double> contact_samples_s;  // the detected contacts it comes from, referred to 80 degC
-  bool region3_drive = false;          // the model's t34 held on the last shift (Theta1)
-  double region3_drive_oil_c = std::numeric_limits<double>::quiet_NaN();  // that shift's oil, degC (NaN: not kept)
-  double region3_drive_margin_pa = -1; // the drive's learned margin (-1: none yet)
+  // The Region-3 drive's table over the oil (Theta1): per cell its oil, trust and margin.
+  std::vector<Region3DriveCell> region3_drive_cells;
   // Jacobian estimate (3.18-3.19)
   Eigen::Matrix<double, 2, 3> jacobian = Eigen::Matrix<double, 2, 3>::Zero();
   Eigen::Matrix3d covariance[2] = {Eigen::Matrix3d::Identity(), Eigen::Matrix3d::Identity()};
