@@ -53,6 +53,10 @@ FLOW_DP_PA = 200e3
 # campaigns, as much as the differences it is meant to show.
 LEARNED_SHIFTS = 10
 BASELINE_SEEDS = (1, 2, 3)
+# Learned against the baseline per oil: shifts are compared within bins this wide (degC,
+# centred on multiples of it), the adapter's temperature group (adapter.hpp).
+OIL_BIN_C = 5.0
+OIL_QUALITY = ["true_torque_dip_nm", "true_clutch_energy_j", "shift_time_s"]
 KEYS = {"plant", "k1", "k2", "f0", "baseline", "seed"}
 
 
@@ -230,6 +234,33 @@ def summarise(results: list[dict]) -> dict:
         # the boost's end minus the plant's contact; older runs do not record it).
         first_over = sorted(first["over_boost_s"])
 
+        # Where the plant's oil changed from shift to shift (campaign_run --oil-temps), the
+        # pooled comparison mixes oils in different shares (a warm-up's learned shifts are
+        # all hot, the baseline's span the warm-up): compare within oil bins too.
+        def oil_bin(s):
+            t = s.get("oil_temperature_c")
+            return None if t is None else OIL_BIN_C * round(t / OIL_BIN_C)
+
+        def by_oil(runs, which):
+            out: dict[float, dict[str, list]] = {}
+            for r in runs:
+                for q in OIL_QUALITY:
+                    for s in chosen(r, which, q):
+                        if oil_bin(s) is not None:
+                            out.setdefault(oil_bin(s), {k: [] for k in OIL_QUALITY})[q].append(s[q])
+            return out
+
+        learned_oil, baseline_oil = by_oil(ad, "learned"), by_oil(p["baseline"], "all")
+        oils = sorted(set(learned_oil) | set(baseline_oil))
+        per_oil = None
+        if len(oils) > 1:
+            per_oil = [{"oil_c": t,
+                        "learned_shifts": len(learned_oil.get(t, {}).get("true_torque_dip_nm", [])),
+                        "baseline_shifts": len(baseline_oil.get(t, {}).get("true_torque_dip_nm", [])),
+                        **{q: difference(learned_oil.get(t, {}).get(q, []), baseline_oil.get(t, {}).get(q, []))
+                           for q in OIL_QUALITY}}
+                       for t in oils if t in learned_oil]
+
         summary[name] = {
             "runs": len(ad),
             "converged": len(conv),
@@ -251,6 +282,7 @@ def summarise(results: list[dict]) -> dict:
             "quality": {"baseline": quality(p["baseline"], "all"), "adaptive_first": quality(ad, "first"),
                         "adaptive_last": quality(ad, "last"), "adaptive_learned": quality(ad, "learned")},
             "learned_minus_baseline": {q: difference(learned[q], baseline[q]) for q in QUALITY},
+            "learned_minus_baseline_by_oil": per_oil,
             "dip_tail": {
                 "baseline_max_nm": worst_base,
                 "first_p90_nm": first_dips[int(0.9 * len(first_dips))] if first_dips else None,
@@ -300,6 +332,8 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
             + (f", Region-3 drive {settings['region3_drive_pa'] / 1e3:.0f} kPa" if "region3_drive_pa" in settings else "")
             + (f" (down {settings['region3_drive_step_down_pa'] / 1e3:g} / up {settings['region3_drive_step_up_pa'] / 1e3:g} "
                "kPa per driven shift)" if "region3_drive_step_down_pa" in settings else "")
+            + (f", its trust within {settings['region3_drive_oil_band_c']:g} degC of oil, kept in cells "
+               f"{settings['region3_drive_cell_c']:g} degC apart" if "region3_drive_cell_c" in settings else "")
             + (f", first fill {1e3 * settings['first_boost_cap_s']:.0f} ms then {settings['approach_pa'] / 1e3:.0f} kPa"
                if "first_boost_cap_s" in settings else "")
             + (f" for {1e3 * settings['approach_fill_s']:.0f} ms" if "approach_fill_s" in settings else "")
@@ -322,6 +356,14 @@ def oil_line(results: list[dict]) -> str:
     def one(t):
         return f"{t[0]:g} degC throughout" if len(t) == 1 else " / ".join(f"{v:g}" for v in t) + " degC, a shift each in turn"
     return "Plant oil: " + "; ".join(one(t) for t in sorted(schedules)) + "."
+
+
+def verdict_cell(x: dict | None, scale: float, spec: str) -> str:
+    """A learned-minus-baseline difference, +- 2 standard errors, and whether it is more."""
+    if x is None:
+        return "-"
+    verdict = " (better)" if x["diff"] < -2 * x["se"] else " (worse)" if x["diff"] > 2 * x["se"] else ""
+    return f"{fmt(x['diff'], scale, spec)} +- {fmt(2 * x['se'], scale, spec)}{verdict}"
 
 
 def drive(q: dict) -> str:
@@ -408,13 +450,21 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settin
         for q, scale, spec in (("shift_time_s", 1e3, ".0f"), ("fill_delay_s", 1e3, ".0f"), ("true_torque_dip_nm", 1, ".1f"),
                                ("true_torque_peak_nm", 1, ".1f"), ("turbine_flare_radps", 1, ".2f"),
                                ("true_clutch_energy_j", 1, ".0f")):
-            x = d.get(q)
-            if x is None:
-                cells.append("-")
-                continue
-            verdict = " (better)" if x["diff"] < -2 * x["se"] else " (worse)" if x["diff"] > 2 * x["se"] else ""
-            cells.append(f"{fmt(x['diff'], scale, spec)} +- {fmt(2 * x['se'], scale, spec)}{verdict}")
+            cells.append(verdict_cell(d.get(q), scale, spec))
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    by_oil = [(name, row) for name, p in summary.items() for row in (p.get("learned_minus_baseline_by_oil") or [])]
+    if by_oil:
+        lines += ["", f"## After learning minus the baseline, in the same oil ({OIL_BIN_C:g} degC bins)", "",
+                  "The plant's oil changed through the runs, so the table above compares shifts in different oils in "
+                  "different shares; here each of the learned shifts above is compared with the baseline's shifts in "
+                  "the same oil. Negative is better; '-' where a bin holds fewer than two shifts of either.", "",
+                  "| plant | oil degC | learned / baseline shifts | dip N m | energy J | shift time ms |",
+                  "|---|---|---|---|---|---|"]
+        for name, row in by_oil:
+            lines.append(f"| {name} | {row['oil_c']:g} | {row['learned_shifts']} / {row['baseline_shifts']} | "
+                         f"{verdict_cell(row['true_torque_dip_nm'], 1, '.1f')} | "
+                         f"{verdict_cell(row['true_clutch_energy_j'], 1, '.0f')} | "
+                         f"{verdict_cell(row['shift_time_s'], 1e3, '.0f')} |")
     lines += ["", "## The dip's tail: the first adaptive shifts against the baseline's worst", "",
               "The medians above hide the runs that start from a poor model: their first shifts can dip far deeper "
               f"than any of the baseline's. 'Beyond' counts the shifts whose dip (the truth's) exceeds the baseline's "

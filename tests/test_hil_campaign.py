@@ -89,7 +89,8 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     report = (tmp_path / "out" / "report.md").read_text()
     assert "the baseline's boost 100 ms, stroke pressure 140 kPa, fill 160 ms" in report
     assert "its integral waiting for the contact: after_approach" in report
-    assert "Region-3 drive 100 kPa (down 15 / up 1 kPa per driven shift), first fill 105 ms then 200 kPa" in report
+    assert ("Region-3 drive 100 kPa (down 15 / up 1 kPa per driven shift), its trust within 5 degC of oil, kept in "
+            "cells 5 degC apart, first fill 105 ms then 200 kPa") in report
     assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
     assert abs(run["shifts"][-1]["k1"] / 1.76e-10 - 0.5) < 0.5 * 0.05
@@ -220,6 +221,9 @@ def test_the_settings_line_names_the_torque_pis_wait_old_records_included():
     assert "window fitted per 5 degC of oil" in h.settings_line(dict(base, adapter_temperature_group_c=5.0), [])
     assert "per" not in h.settings_line(dict(base, adapter_temperature_group_c=0.0), []).split("Jacobian")[1]
     assert "caps not scaled" in h.settings_line(dict(base, cap_follows_temperature=False), [])
+    cells = dict(base, region3_drive_pa=100e3, region3_drive_oil_band_c=5.0, region3_drive_cell_c=5.0)
+    assert "its trust within 5 degC of oil, kept in cells 5 degC apart" in h.settings_line(cells, [])
+    assert "cells" not in h.settings_line(base, [])  # runs from before session 15
 
 
 def test_the_oil_line_names_each_schedule():
@@ -229,3 +233,35 @@ def test_the_oil_line_names_each_schedule():
     line = h.oil_line([{"plant_oil_temperatures_c": [80.0, 95.0, 110.0]}, {"plant_oil_temperatures_c": [80.0]}])
     assert line == "Plant oil: 80 degC throughout; 80 / 95 / 110 degC, a shift each in turn."
     assert h.oil_line([{}]) == "Plant oil: not recorded by these runs."
+
+
+def test_learned_against_the_baseline_is_also_compared_in_the_same_oil():
+    """A warm-up's learned shifts are all hot while the baseline's span the warm-up: pooled,
+    the learned shifts look better only because hot oil fills faster. Per oil bin the
+    comparison is like for like."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import hil_campaign as h
+
+    def warm_up(strategy, dip_at):
+        r = synthetic_run(strategy, [0.0] * 20)
+        for i, s in enumerate(r["shifts"]):
+            s["oil_temperature_c"] = 80.0 if i < 10 else 110.0
+            s["true_torque_dip_nm"] = dip_at(s["oil_temperature_c"]) + (0.5 if i % 2 else -0.5)
+        return r
+
+    # Hot oil dips 10 N m less in both strategies; learned is 1 N m deeper than the baseline
+    # in each oil, yet 4 N m shallower pooled (its last ten shifts are all at 110 degC).
+    results = [warm_up("baseline", lambda t: 50.0 - (t - 80) / 3), warm_up("adaptive", lambda t: 51.0 - (t - 80) / 3)]
+    s = h.summarise(results)["nominal"]
+    assert abs(s["learned_minus_baseline"]["true_torque_dip_nm"]["diff"] - (-4.0)) < 1e-9
+    rows = s["learned_minus_baseline_by_oil"]
+    assert [r["oil_c"] for r in rows] == [110.0]  # the learned shifts' only oil
+    assert rows[0]["learned_shifts"] == 10 and rows[0]["baseline_shifts"] == 10
+    assert abs(rows[0]["true_torque_dip_nm"]["diff"] - 1.0) < 1e-9
+    report = h.report(h.summarise(results), [], 20, 1.0)
+    assert "## After learning minus the baseline, in the same oil (5 degC bins)" in report
+    assert "| nominal | 110 | 10 / 10 | 1.0 +- 0.5 (worse) |" in report
+    # At one oil there is nothing to split: no table.
+    one = [synthetic_run("baseline", [40.0] * 4), synthetic_run("adaptive", [40.0] * 4)]
+    assert h.summarise(one)["nominal"]["learned_minus_baseline_by_oil"] is None
+    assert "in the same oil" not in h.report(h.summarise(one), [], 4, 1.0)
