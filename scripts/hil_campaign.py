@@ -254,9 +254,19 @@ def summarise(results: list[dict]) -> dict:
         oils = sorted(set(learned_oil) | set(baseline_oil))
         per_oil = None
         if len(oils) > 1:
+            # The Region-3 drive's share of the learned shifts in each oil (None where the
+            # runs do not record it): the drive is kept per oil, so it differs between bins.
+            picked = [s for r in ad for s in chosen(r, "learned", "true_torque_dip_nm") if oil_bin(s) is not None]
+            recorded = any("region3_drive_pa" in s for s in picked)
+
+            def driven_share(t):
+                here = [s for s in picked if oil_bin(s) == t]
+                return sum(s.get("region3_drive_pa") is not None for s in here) / len(here) if here and recorded else None
+
             per_oil = [{"oil_c": t,
                         "learned_shifts": len(learned_oil.get(t, {}).get("true_torque_dip_nm", [])),
                         "baseline_shifts": len(baseline_oil.get(t, {}).get("true_torque_dip_nm", [])),
+                        "region3_driven_share": driven_share(t),
                         **{q: difference(learned_oil.get(t, {}).get(q, []), baseline_oil.get(t, {}).get(q, []))
                            for q in OIL_QUALITY}}
                        for t in oils if t in learned_oil]
@@ -457,11 +467,14 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settin
         lines += ["", f"## After learning minus the baseline, in the same oil ({OIL_BIN_C:g} degC bins)", "",
                   "The plant's oil changed through the runs, so the table above compares shifts in different oils in "
                   "different shares; here each of the learned shifts above is compared with the baseline's shifts in "
-                  "the same oil. Negative is better; '-' where a bin holds fewer than two shifts of either.", "",
-                  "| plant | oil degC | learned / baseline shifts | dip N m | energy J | shift time ms |",
-                  "|---|---|---|---|---|---|"]
+                  "the same oil ('learned driven': the share of them the Region-3 drive, kept per oil, was on in). "
+                  "Negative is better; '-' where a bin holds fewer than two shifts of either.", "",
+                  "| plant | oil degC | learned / baseline shifts | learned driven | dip N m | energy J | shift time ms |",
+                  "|---|---|---|---|---|---|---|"]
         for name, row in by_oil:
+            share = row.get("region3_driven_share")
             lines.append(f"| {name} | {row['oil_c']:g} | {row['learned_shifts']} / {row['baseline_shifts']} | "
+                         f"{'-' if share is None else format(100 * share, '.0f') + ' %'} | "
                          f"{verdict_cell(row['true_torque_dip_nm'], 1, '.1f')} | "
                          f"{verdict_cell(row['true_clutch_energy_j'], 1, '.0f')} | "
                          f"{verdict_cell(row['shift_time_s'], 1e3, '.0f')} |")

@@ -260,7 +260,11 @@ def test_learned_against_the_baseline_is_also_compared_in_the_same_oil():
     assert abs(rows[0]["true_torque_dip_nm"]["diff"] - 1.0) < 1e-9
     report = h.report(h.summarise(results), [], 20, 1.0)
     assert "## After learning minus the baseline, in the same oil (5 degC bins)" in report
-    assert "| nominal | 110 | 10 / 10 | 1.0 +- 0.5 (worse) |" in report
+    assert "| nominal | 110 | 10 / 10 | - | 1.0 +- 0.5 (worse) |" in report  # the drive not recorded
+    for i, sh in enumerate(results[1]["shifts"]):
+        sh["region3_drive_pa"] = 90e3 if i % 3 == 0 else None  # on in 3 of the last ten (12, 15, 18)
+    assert h.summarise(results)["nominal"]["learned_minus_baseline_by_oil"][0]["region3_driven_share"] == 0.3
+    assert "| nominal | 110 | 10 / 10 | 30 % | 1.0 +- 0.5 (worse) |" in h.report(h.summarise(results), [], 20, 1.0)
     # At one oil there is nothing to split: no table.
     one = [synthetic_run("baseline", [40.0] * 4), synthetic_run("adaptive", [40.0] * 4)]
     assert h.summarise(one)["nominal"]["learned_minus_baseline_by_oil"] is None
