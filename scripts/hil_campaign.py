@@ -4,6 +4,7 @@
     scripts/hil campaign [--manifest FILE] [--plants P1.toml,P2.toml] [--grid 5]
                          [--shifts 30] [--jobs N] [--out DIR] [--build-dir DIR]
                          [-- CAMPAIGN_RUN_ARGS...]
+    scripts/hil campaign --report-from DIR [DIR ...] [--out DIR]
 
 Each run is one `campaign_run` process (the plant and the controller in one thread, in
 lockstep through the real codec): a plant config and an initial theta0 (K1, K2 scaled
@@ -20,6 +21,10 @@ Writes into a new run folder: runs/<n>.json (each run's full result), summary.js
 converged K1/K2 and fill-flow spread, settled K1/K2 across runs against one run's wander) and
 report.md (convergence against the thesis's 56 % / 57 %,
 parameter spread, F0 error, detection errors, quality against the baseline).
+
+--report-from makes summary.json and report.md again from run folders already written
+(their runs/*.json, pooled; e.g. the pieces of a campaign spread over machines, or an old
+campaign under this script's current report), into a new folder: nothing is overwritten.
 """
 from __future__ import annotations
 
@@ -383,11 +388,13 @@ def drive(q: dict) -> str:
     return f"{fmt(q.get('region3_drive_pa'), 1e-3, '.0f')} ({100 * share:.0f} %)"
 
 
-def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settings: dict | None = None,
+def report(summary: dict, failed: list[dict], shifts: int, wall_s: float | None, settings: dict | None = None,
            tool_args: list[str] = (), oil: str = "") -> str:
     lines = ["# Robustness campaign (thesis section 3.3.3)", "", settings_line(settings, list(tool_args)), "",
              *([oil, ""] if oil else []),
-             f"{sum(p['runs'] for p in summary.values())} adaptive runs of {shifts} shifts in {wall_s:.0f} s wall. "
+             f"{sum(p['runs'] for p in summary.values())} adaptive runs of {shifts} shifts"
+             + (f" in {wall_s:.0f} s wall. " if wall_s is not None else " (re-made from their run files). ")
+             + 
              "Converged: |e_t23| and |e_t34| (model minus detected) within 5 ms on 3 consecutive shifts; "
              "'vs truth' applies the same rule to model minus the plant's truth.", "",
              f"Spreads are max / min - 1 over the converged runs; 'flow' is K1 dP + K2 sqrt(dP) at {FLOW_DP_PA / 1e3:.0f} kPa, "
@@ -497,8 +504,58 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float, settin
     return "\n".join(lines) + "\n"
 
 
+def read_runs(folders: list[Path]) -> tuple[list[dict], int, list[str]]:
+    """The run results in the folders' runs/*.json, the most shifts any has, and the
+    campaign_run arguments their summaries recorded (where all agree)."""
+    results, args = [], set()
+    for d in folders:
+        files = sorted((d / "runs").glob("*.json"))
+        if not files:
+            raise ManifestError(f"{d}: no runs/*.json (not a campaign folder)")
+        for f in files:
+            try:
+                r = json.loads(f.read_text())
+            except (OSError, ValueError) as e:
+                raise ManifestError(f"{f}: not a run result ({e})") from None
+            if not isinstance(r, dict) or not ("error" in r or ("plant" in r and "strategy" in r and "shifts" in r)):
+                raise ManifestError(f"{f}: not a run result (no 'plant', 'strategy' and 'shifts', nor 'error')")
+            results.append(r)
+        try:
+            args.add(tuple(json.loads((d / "summary.json").read_text()).get("tool_args", [])))
+        except (OSError, ValueError):
+            args.add(None)
+    shifts = max((len(r["shifts"]) for r in results if "shifts" in r), default=0)
+    return results, shifts, list(args.pop()) if len(args) == 1 and None not in args else []
+
+
+def write_report(out: Path, results: list[dict], shifts: int, wall: float | None, tool_args: list[str]) -> str:
+    failed = [r for r in results if "error" in r]
+    summary = summarise(results)
+    settings = next((r["controller"] for r in results if "controller" in r and r.get("strategy") == "adaptive"), None)
+    (out / "summary.json").write_text(json.dumps({"shifts_per_run": shifts, "tool_args": tool_args, "wall_s": wall,
+                                                  "failed_runs": len(failed), "controller": settings,
+                                                  "plants": summary}, indent=1) + "\n")
+    text = report(summary, failed, shifts, wall, settings, tool_args, oil_line(results))
+    (out / "report.md").write_text(text)
+    return text
+
+
+def new_folder(out: Path | None, kind: str) -> Path:
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = out or ROOT / "runs" / f"{stamp}-{kind}"
+    n = 1
+    base = out
+    while out.exists():
+        out = Path(f"{base}-{n}")
+        n += 1
+    out.mkdir(parents=True)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--report-from", type=Path, nargs="+", metavar="DIR",
+                    help="make the summary and report again from these run folders' runs/*.json (into --out)")
     ap.add_argument("--manifest", type=Path, help="one run per line (JSON); default: the thesis's grid")
     ap.add_argument("--plants", help="comma-separated plant configs for the default grid")
     ap.add_argument("--grid", type=int, default=5, help="K1 x K2 grid size of the default manifest")
@@ -509,6 +566,17 @@ def main() -> int:
     ap.add_argument("tool_args", nargs="*", metavar="-- ARG",
                     help="after --: passed to every campaign_run (e.g. -- --window 1), recorded in summary.json")
     a = ap.parse_args()
+    if a.report_from:
+        try:
+            results, shifts, tool_args = read_runs(a.report_from)
+        except ManifestError as e:
+            print(f"hil campaign: {e}", file=sys.stderr)
+            return 2
+        out = new_folder(a.out, "report")
+        print(write_report(out, results, shifts, None, tool_args))
+        print(f"hil campaign: {len(results)} runs from {', '.join(map(str, a.report_from))}: report {out / 'report.md'}, "
+              f"summary {out / 'summary.json'}")
+        return 0
     if a.shifts < 1 or a.grid < 1 or a.jobs < 1:
         ap.error("--shifts, --grid and --jobs must be positive")
     tool = (a.build_dir / "controller/campaign_run").resolve()
@@ -528,14 +596,8 @@ def main() -> int:
         print(f"hil campaign: {e}", file=sys.stderr)
         return 2
 
-    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
-    out = a.out or ROOT / "runs" / f"{stamp}-campaign"
-    n = 1
-    base = out
-    while out.exists():
-        out = Path(f"{base}-{n}")
-        n += 1
-    (out / "runs").mkdir(parents=True)
+    out = new_folder(a.out, "campaign")
+    (out / "runs").mkdir()
     (out / "manifest.jsonl").write_text("".join(json.dumps(r) + "\n" for r in runs))
     # The campaign runs its own copy of the tool: a rebuild while it runs (minutes) must
     # neither break nor mix its runs.
@@ -559,14 +621,7 @@ def main() -> int:
             progress(done, len(runs), len(failed))
     sys.stderr.write("\n")
     wall = (datetime.datetime.now() - start).total_seconds()
-    summary = summarise(results)
-    settings = next((r["controller"] for r in results if "controller" in r and r.get("strategy") == "adaptive"), None)
-    (out / "summary.json").write_text(json.dumps({"shifts_per_run": a.shifts, "tool_args": a.tool_args, "wall_s": wall,
-                                                  "failed_runs": len(failed), "controller": settings,
-                                                  "plants": summary}, indent=1) + "\n")
-    text = report(summary, failed, a.shifts, wall, settings, a.tool_args, oil_line(results))
-    (out / "report.md").write_text(text)
-    print(text)
+    print(write_report(out, results, a.shifts, wall, a.tool_args))
     print(f"hil campaign: report {out / 'report.md'}, summary {out / 'summary.json'}")
     return 1 if failed else 0
 

@@ -269,3 +269,35 @@ def test_learned_against_the_baseline_is_also_compared_in_the_same_oil():
     one = [synthetic_run("baseline", [40.0] * 4), synthetic_run("adaptive", [40.0] * 4)]
     assert h.summarise(one)["nominal"]["learned_minus_baseline_by_oil"] is None
     assert "in the same oil" not in h.report(h.summarise(one), [], 4, 1.0)
+
+
+def test_the_report_is_made_again_from_run_folders_into_a_new_one(tmp_path):
+    """--report-from pools the runs/*.json of campaign folders (a campaign spread over
+    machines, or an old one under the current report) into a new folder, overwriting
+    nothing; a file that is not a run result is refused naming it."""
+    pieces = []
+    for k, runs in enumerate([[synthetic_run("baseline", [40.0] * 4)],
+                              [synthetic_run("adaptive", [45.0, 42.0, 41.0, 40.0])] * 2]):
+        d = tmp_path / f"piece{k}"
+        (d / "runs").mkdir(parents=True)
+        for i, r in enumerate(runs):
+            (d / "runs" / f"{i:04d}.json").write_text(json.dumps(r) + "\n")
+        pieces.append(d)
+    (pieces[0] / "report.md").write_text("the old report\n")
+    hil = [str(ROOT / "scripts/hil"), "campaign", "--report-from", *map(str, pieces)]
+    p = subprocess.run([*hil, "--out", str(tmp_path / "pooled")], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    s = json.loads((tmp_path / "pooled" / "summary.json").read_text())
+    assert s["plants"]["nominal"]["runs"] == 2 and s["shifts_per_run"] == 4 and s["wall_s"] is None
+    report = (tmp_path / "pooled" / "report.md").read_text()
+    assert "2 adaptive runs of 4 shifts (re-made from their run files)." in report
+    assert (pieces[0] / "report.md").read_text() == "the old report\n"  # the sources are left as they were
+    # The same --out again: a new folder beside it, the first kept.
+    p = subprocess.run([*hil, "--out", str(tmp_path / "pooled")], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and (tmp_path / "pooled-1" / "report.md").is_file(), p.stderr
+    (pieces[1] / "runs" / "0009.json").write_text("{not json")
+    p = subprocess.run([*hil, "--out", str(tmp_path / "bad")], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "0009.json: not a run result" in p.stderr, p.stderr
+    assert not (tmp_path / "bad").exists()
+    p = subprocess.run([*hil[:3], str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "no runs/*.json (not a campaign folder)" in p.stderr, p.stderr
