@@ -39,24 +39,6 @@ double region3_ceiling_nm(const ControllerParams& p, double slip_radps) {
 
 bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
 
-// The Region-3 drive's floor under the on-coming command (closed_loop.hpp,
-// region3_drive_pa); 0 where it does not apply. Marks the shift as driven where it does.
-double region3_drive_floor_pa(ControllerState& s, const ControllerParams& p, double slip_radps) {
-  const double margin_pa = region3_drive_margin_pa(s.theta1, s.shaper.oil_temp_c, p.loops);
-  const bool over_boosted = s.shaper.boost_end_s > s.detector.t23_s + p.loops.region3_drive_over_boost_s;
-  const bool on = margin_pa > 0 && p.shaper.adaptive && region3_drive_trusted(s.theta1, s.shaper.oil_temp_c, p.loops) &&
-                  s.detector.t23_s >= 0 &&
-                  s.detector.t34_s < 0 && s.est.t34_s < 0 && !over_boosted;
-  if (!on) return 0.0;
-  s.current.region3_driven = true;
-  s.current.region3_drive_margin_pa = margin_pa;
-  return p.onc_map.pressure_for(region3_ceiling_nm(p, slip_radps), slip_radps) + margin_pa;
-}
-
-}  // namespace
-
-namespace {
-
 double bounded_margin_pa(const Region3DriveCell* c, const ClosedLoopParams& p) {
   const double bound = std::max(0.0, p.region3_drive_pa);
   return !c || c->margin_pa < 0 ? bound : std::min(c->margin_pa, bound);
@@ -71,6 +53,20 @@ int cell_index(const std::vector<Region3DriveCell>& cells, double oil_c, double 
     if (d <= band_c && d < best_d) best = static_cast<int>(i), best_d = d;
   }
   return best;
+}
+
+// The Region-3 drive's floor under the on-coming command (closed_loop.hpp,
+// region3_drive_pa); 0 where it does not apply. Marks the shift as driven where it does.
+double region3_drive_floor_pa(ControllerState& s, const ControllerParams& p, double slip_radps) {
+  const Region3DriveCell* cell = region3_drive_cell(s.theta1, s.shaper.oil_temp_c, p.loops);
+  const double margin_pa = bounded_margin_pa(cell, p.loops);
+  const bool over_boosted = s.shaper.boost_end_s > s.detector.t23_s + p.loops.region3_drive_over_boost_s;
+  const bool on = margin_pa > 0 && p.shaper.adaptive && cell && cell->trusted && s.detector.t23_s >= 0 &&
+                  s.detector.t34_s < 0 && s.est.t34_s < 0 && !over_boosted;
+  if (!on) return 0.0;
+  s.current.region3_driven = true;
+  s.current.region3_drive_margin_pa = margin_pa;
+  return p.onc_map.pressure_for(region3_ceiling_nm(p, slip_radps), slip_radps) + margin_pa;
 }
 
 }  // namespace

@@ -53,8 +53,8 @@ struct Theta1 {
   // Beyond the thesis: an upper limit on the boost learned from where the contact was
   // detected (learn_boost_cap); s from the fill's start, < 0: none yet.
   double boost_cap_s = -1;
-  // The Region-3 drive's cells, at least region3_drive_oil_band_c apart, the most
-  // recently taught last (at most kRegion3DriveCells).
+  // The Region-3 drive's cells, more than ClosedLoopParams::region3_drive_cell_c apart, the
+  // most recently taught last (at most kRegion3DriveCells).
   std::vector<Region3DriveCell> region3_drive_cells;
 };
 
