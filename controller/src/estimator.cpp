@@ -151,4 +151,16 @@ EstimatorState estimator_step(const EstimatorState& s0, double u_cmd, double oil
   return s;
 }
 
+double model_t34_forecast_s(const EstimatorState& s, double u_cmd_pa, double oil_temp_c, double dt, double horizon_s,
+                            const ClutchModelParams& p) {
+  if (s.region == 4 || s.t34_s >= 0) return -1;
+  EstimatorState f = s;
+  for (double t = 0; t < horizon_s; t += dt) {
+    f = estimator_step(f, u_cmd_pa, oil_temp_c, dt, p);
+    if (f.t34_s >= 0) return f.t34_s;
+    if (f.region == 0) return -1;
+  }
+  return -1;
+}
+
 }  // namespace clutch_hil::controller

@@ -116,3 +116,23 @@ TEST(Estimator, ColdOilSlowsTheLaminarFlowOnly) {
   turbulent.k1_fill = turbulent.k1_drain = 0;
   EXPECT_EQ(crawl_s(turbulent, 40), crawl_s(turbulent, 80));
 }
+
+// The forecast is the model's own t34 under a held command: the time stepping the same
+// state with that command gives, hotter oil sooner (laminar flow), -1 beyond the horizon
+// and once at the plates.
+TEST(Estimator, TheT34ForecastIsTheModelsOwnUnderAHeldCommand) {
+  ClutchModelParams p;
+  EstimatorState now = initial_estimator_state(p, 0);
+  while (now.region != 3 && now.t_s < 1.0) now = estimator_step(now, 600e3, 80, kDt, p);
+  ASSERT_EQ(now.region, 3) << "the piston is in Region 3 at the forecast";
+  const double u = 260e3;
+  const double f = model_t34_forecast_s(now, u, 80, kDt, 0.5, p);
+  EstimatorState s = now;
+  while (s.t34_s < 0 && s.t_s < now.t_s + 0.5) s = estimator_step(s, u, 80, kDt, p);
+  ASSERT_GT(s.t34_s, now.t_s);
+  EXPECT_DOUBLE_EQ(f, s.t34_s);
+  EXPECT_LT(model_t34_forecast_s(now, u, 110, kDt, 0.5, p), f);
+  EXPECT_GT(model_t34_forecast_s(now, u - 40e3, 80, kDt, 0.5, p), f);  // a lower command, later
+  EXPECT_EQ(model_t34_forecast_s(now, u, 80, kDt, 0.5 * (f - now.t_s), p), -1);
+  EXPECT_EQ(model_t34_forecast_s(s, u, 80, kDt, 0.5, p), -1);  // at the plates already
+}

@@ -87,5 +87,10 @@ EstimatorState initial_estimator_state(const ClutchModelParams& p, double t_s);
 // One control tick of length dt with pressure command u (Pa, before the VFS delay).
 EstimatorState estimator_step(const EstimatorState& s, double u_cmd_pa, double oil_temp_c, double dt,
                               const ClutchModelParams& p);
+// The time (s, the estimator's clock) the model's piston would reach the plates were the
+// command held at u from the next tick on, within horizon_s of s.t_s; -1: not within it (or
+// at the plates already). The commands already in the VFS delay line play out first.
+double model_t34_forecast_s(const EstimatorState& s, double u_cmd_pa, double oil_temp_c, double dt, double horizon_s,
+                            const ClutchModelParams& p);
 
 }  // namespace clutch_hil::controller
