@@ -349,6 +349,8 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
                "kPa per driven shift)" if "region3_drive_step_down_pa" in settings else "")
             + (f", its trust within {settings['region3_drive_oil_band_c']:g} degC of oil, kept in cells "
                f"{settings['region3_drive_cell_c']:g} degC apart" if "region3_drive_cell_c" in settings else "")
+            + (f", its floor held until the model puts t34 {1e3 * settings['region3_drive_after_release_s']:.0f} ms past the "
+               "off-going release" if settings.get("region3_drive_after_release_s") else "")
             + (f", first fill {1e3 * settings['first_boost_cap_s']:.0f} ms then {settings['approach_pa'] / 1e3:.0f} kPa"
                if "first_boost_cap_s" in settings else "")
             + (f" for {1e3 * settings['approach_fill_s']:.0f} ms" if "approach_fill_s" in settings else "")

@@ -63,6 +63,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "region3_drive_oil_band", Dim::kTemperature, &p.loops.region3_drive_oil_band_c},
       {"loops", "region3_drive_cell", Dim::kTemperature, &p.loops.region3_drive_cell_c},
       {"loops", "region3_drive_step_up", Dim::kPressure, &p.loops.region3_drive_step_up_pa},
+      {"loops", "region3_drive_after_release", Dim::kTime, &p.loops.region3_drive_after_release_s},
       {"loops", "lock_pressure", Dim::kPressure, &p.loops.lock_pa},
       {"detector", "lag", Dim::kTime, &p.detector.lag_s, true},
       {"detector", "t23_lag", Dim::kTime, &p.detector.t23_lag_s},

@@ -64,9 +64,17 @@ double region3_drive_floor_pa(ControllerState& s, const ControllerParams& p, dou
   const bool on = margin_pa > 0 && p.shaper.adaptive && cell && cell->trusted && s.detector.t23_s >= 0 &&
                   s.detector.t34_s < 0 && s.est.t34_s < 0 && !over_boosted;
   if (!on) return 0.0;
+  const double floor_pa = p.onc_map.pressure_for(region3_ceiling_nm(p, slip_radps), slip_radps) + margin_pa;
+  if (!s.region3_drive_started && p.loops.region3_drive_after_release_s > 0) {
+    const double release_s = s.t_inertia_start_s >= 0 ? s.t_inertia_start_s : s.t_torque_start_s + p.loops.torque_phase_s;
+    const double earliest_s = release_s + p.loops.region3_drive_after_release_s;
+    const double t34_s = model_t34_forecast_s(s.est, floor_pa, s.shaper.oil_temp_c, p.dt_s, earliest_s - s.est.t_s, p.model);
+    if (t34_s >= 0 && t34_s < earliest_s) return 0.0;  // it would be there too soon: not yet
+  }
+  s.region3_drive_started = true;
   s.current.region3_driven = true;
   s.current.region3_drive_margin_pa = margin_pa;
-  return p.onc_map.pressure_for(region3_ceiling_nm(p, slip_radps), slip_radps) + margin_pa;
+  return floor_pa;
 }
 
 }  // namespace
@@ -394,6 +402,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.ofg_at_handover_nm = 0;
         s.zero_torque = s.driveline;
         s.breakaway_decides_t34 = false;
+        s.region3_drive_started = false;
         s.onset = s.zero_torque.initialised ? onset_glr_start(s.zero_torque, p.driveline, dt, p.onset) : OnsetGlrState{};
       }
       break;

@@ -100,6 +100,12 @@ int main(int argc, char** argv) {
                  "the drive's margin lost after a driven shift whose model t34 missed, Pa")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
+  double region3_after_release_s = controller::ClosedLoopParams{}.region3_drive_after_release_s;
+  app.add_option("--region3-drive-after-release", region3_after_release_s,
+                 "the drive's floor waits until the model's t34 under it comes at least this long after the off-going "
+                 "clutch's release, s (0: from the declared contact)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   app.add_flag("--noise-robust", robust, "adapter settings for noisy detected times (adapter.hpp noise_robust)");
   app.add_flag("--hold-f0", hold_f0, "adapt K1 and K2 only (F0 stays at its initial value)");
   app.add_option("--gain-decay", adapter.gain_decay, "k-th step scaled by N/(N+k); 0: full steps")
@@ -143,6 +149,7 @@ int main(int argc, char** argv) {
   if (app.count("--ofg-margin")) cfg.controller.loops.ofg_margin = ofg_margin;
   if (app.count("--region3-drive")) cfg.controller.loops.region3_drive_pa = region3_drive_pa;
   if (app.count("--region3-drive-step-down")) cfg.controller.loops.region3_drive_step_down_pa = region3_step_down_pa;
+  if (app.count("--region3-drive-after-release")) cfg.controller.loops.region3_drive_after_release_s = region3_after_release_s;
   cfg.seed = seed;
   auto& model = cfg.controller.model;
   // The prior's reference is the calibration, not the initial condition the run starts from.
@@ -189,6 +196,7 @@ int main(int argc, char** argv) {
                        {"region3_drive_step_up_pa", loops.region3_drive_step_up_pa},
                        {"region3_drive_oil_band_c", loops.region3_drive_oil_band_c},
                        {"region3_drive_cell_c", loops.region3_drive_cell_c},
+                       {"region3_drive_after_release_s", loops.region3_drive_after_release_s},
                        {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},
                        {"first_boost_cap_s", cfg.controller.shaper.first_boost_cap_s},
                        {"stroke_max_s", cfg.controller.shaper.stroke_max_s},

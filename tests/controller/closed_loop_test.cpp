@@ -69,6 +69,22 @@ harness::ClosedLoopResult run_from_slow_model(harness::ClosedLoopConfig cfg, int
   return r;
 }
 
+// `shifts` shifts with the oil at 80 / 95 / 110 degC in turn, learning as the campaign does
+// from the calibration; none may abort. `seen` gets each shift and the controller state
+// after its learning.
+void run_through_oil_cycle(harness::ClosedLoopConfig cfg, int shifts,
+                           const std::function<void(const harness::ShiftRecord&, const controller::ControllerState&)>& seen) {
+  cfg.plant.sequence.repetitions = shifts;
+  cfg.plant.sequence.oil_temperatures_c = {80, 95, 110};
+  auto learn = learning_from(cfg);
+  cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
+    EXPECT_FALSE(r.summary.aborted) << r.summary.abort_reason;
+    learn(r, cs, cp);
+    seen(r, cs);
+  };
+  EXPECT_EQ(harness::run_closed_loop(cfg).shifts.size(), static_cast<size_t>(shifts));
+}
+
 // The first fill time ends the boost at the first control tick at or after it.
 double first_fill_end_bound_s(const harness::ClosedLoopConfig& cfg) {
   return cfg.controller.shaper.first_boost_cap_s + cfg.plant.frame_period_s + 1e-9;
@@ -805,26 +821,18 @@ TEST(ClosedLoop, TheRegion3DriveKeepsATrustInEachOil) {
   };
   auto run = [](double drive_pa) {
     harness::ClosedLoopConfig cfg;
-    cfg.plant.sequence.repetitions = 24;
-    cfg.plant.sequence.oil_temperatures_c = {80, 95, 110};
     cfg.controller.loops.region3_drive_pa = drive_pa;
-    controller::AdapterParams ap;
-    ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
-    auto learn = harness::learning_hook(ap);
     Run out;
-    cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
+    run_through_oil_cycle(cfg, 24, [&](const harness::ShiftRecord& r, const controller::ControllerState& cs) {
       const auto& m = r.summary;
-      EXPECT_FALSE(m.aborted) << m.abort_reason;
       if (m.index >= 9) {
         out.driven += m.region3_driven;
         out.dip_nm += r.truth_quality.torque_dip_nm;
         out.abs_e34_ms += 1e3 * std::abs(m.t34_hat_s - m.t34_s);
         ++out.n;
       }
-      learn(r, cs, cp);
       out.cells = cs.theta1.region3_drive_cells.size();
-    };
-    EXPECT_EQ(harness::run_closed_loop(cfg).shifts.size(), 24u);
+    });
     out.dip_nm /= out.n;
     out.abs_e34_ms /= out.n;
     std::printf("oil 80/95/110 degC, Region-3 drive %s: driven %d of %d shifts (9-23), true dip %.1f N m, "
@@ -838,4 +846,53 @@ TEST(ClosedLoop, TheRegion3DriveKeepsATrustInEachOil) {
   EXPECT_EQ(off.driven, 0);
   EXPECT_LT(on.dip_nm, off.dip_nm - 1.5);
   EXPECT_LT(on.abs_e34_ms, 3.0);  // the model's t34 holds under the drive in each oil
+}
+
+// The Region-3 drive waits for the off-going clutch (closed_loop.hpp,
+// region3_drive_after_release_s). With the oil at 80 / 95 / 110 degC in turn, a driven
+// piston in hot oil used to reach the plates 18-34 ms after the off-going clutch's release,
+// while that clutch still held ~22 N m: the two were tied up until the on-coming torque tore
+// it loose 10-22 ms later, t34 was read at that breakaway, and the drive's margin learned
+// down on the miss, which lengthened the next tie-up. Timed from the release, the driven
+// shifts meet a clutch that lets go at the plates (x_max -10 %, the traced plant; shifts
+// 9-29 in 95 and 110 degC oil).
+TEST(ClosedLoop, TheRegion3DriveWaitsForTheOffGoingClutchsRelease) {
+  struct Figures {
+    int driven = 0;
+    double tie_up_ms = 0, dip_nm = 0, det_err_t34_ms = 0, margin_kpa = 0;
+  };
+  auto run = [](double after_release_s) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.onc.x_max_m *= 0.9;
+    cfg.controller.loops.region3_drive_after_release_s = after_release_s;
+    Figures f;
+    run_through_oil_cycle(cfg, 30, [&](const harness::ShiftRecord& r, const controller::ControllerState&) {
+      const auto& m = r.summary;
+      if (m.index >= 9 && r.truth.oil_temperature_c > 90 && m.region3_driven && r.truth.ofg_release_s >= 0 &&
+          r.truth.t34_s >= 0 && m.t34_s >= 0) {
+        ++f.driven;
+        f.tie_up_ms += 1e3 * (r.truth.ofg_release_s - r.truth.t34_s);
+        f.dip_nm += r.truth_quality.torque_dip_nm;
+        f.det_err_t34_ms += 1e3 * r.det_err_t34_s;
+        f.margin_kpa += m.region3_drive_margin_pa / 1e3;
+      }
+    });
+    if (f.driven > 0) {
+      f.tie_up_ms /= f.driven;
+      f.dip_nm /= f.driven;
+      f.det_err_t34_ms /= f.driven;
+      f.margin_kpa /= f.driven;
+    }
+    std::printf("drive %.0f ms after the release: %d driven shifts in hot oil, off-going breakaway %.1f ms after the "
+                "true t34, t34 detected %+.1f ms, true dip %.1f N m, margin %.0f kPa\n",
+                after_release_s * 1e3, f.driven, f.tie_up_ms, f.det_err_t34_ms, f.dip_nm, f.margin_kpa);
+    return f;
+  };
+  const Figures timed = run(controller::ClosedLoopParams{}.region3_drive_after_release_s), untimed = run(0);
+  ASSERT_GE(timed.driven, 6);
+  ASSERT_GE(untimed.driven, 6);
+  EXPECT_GT(untimed.tie_up_ms, 5.0);
+  EXPECT_LT(timed.tie_up_ms, 0.5 * untimed.tie_up_ms);
+  EXPECT_LT(timed.det_err_t34_ms, 0.5 * untimed.det_err_t34_ms);
+  EXPECT_LT(timed.dip_nm, untimed.dip_nm - 3.0);
 }

@@ -151,6 +151,9 @@ def test_controller_config_takes_units(tmp_path):
     ("[shaper]\ncap_follows_temperature = 1\n", "shaper.cap_follows_temperature must be true or false"),
     ("[loops]\nregion3_drive_oil_band = \"5 ms\"\n", "'ms' is a time (s), but loops.region3_drive_oil_band is a temperature"),
     ("[loops]\nregion3_drive_cell = \"5 kPa\"\n", "'kPa' is a pressure (Pa), but loops.region3_drive_cell is a temperature"),
+    ("[loops]\nregion3_drive_after_release = \"50 degC\"\n",
+     "'degC' is a temperature (degC), but loops.region3_drive_after_release is a time"),
+    ("[loops]\nregion3_drive_after_release = \"-50 ms\"\n", "loops.region3_drive_after_release must be a non-negative"),
     ("[adapter]\ntemperature_group = -5.0\n", "adapter.temperature_group must be a non-negative finite value"),
     ("[adapter]\ntemperature_group = \"5 kPa\"\n", "adapter.temperature_group"),
 ])

@@ -134,6 +134,25 @@ struct ClosedLoopParams {
   double region3_drive_oil_band_c = 5.0;
   double region3_drive_cell_c = 5.0;
   double region3_drive_over_boost_s = 0.010;
+  // The drive's floor waits until the model, driven by it from then on, would put the
+  // piston at the plates no sooner than this after the off-going clutch's release (its
+  // command's zero at the inertia phase's start; model_t34_forecast_s). Why: a released
+  // clutch keeps 20-27 N m of capacity for tens of ms (its piston drains back through its
+  // own isolation spring's travel at the orifice's pace: 27 -> 0 N m over ~100 ms), so a
+  // piston driven to the plates sooner meets it still holding and the two are tied up until
+  // the on-coming torque tears it loose. Traced (x_max -10 %, oil 80 / 95 / 110 degC in
+  // turn, the drive on from the declared contact): hot driven pistons reached the plates
+  // 18-34 ms after the release (38-44 at 80 degC), the off-going clutch broke away 10-22 ms
+  // after the true t34 (1-3 at 80), t34 was read at that breakaway, the miss lowered the
+  // margin and the smaller step at the plates lengthened the next tie-up (dips 61-69 N m).
+  // The model's flow follows the oil, so the wait does too. Campaigns at 80 / 95 / 110 degC
+  // in turn (9 plants x 25 starts; controller/README.md, session 16), 0 / 40 / 50 ms:
+  // converged 204 / 205 / 212 of 225 (against the truth 176 / 173 / 187), t34 p95 3.4-17.1 /
+  // 3.1-13.3 / 2.1-11.7 ms, driven shifts' t34 read p95 at 110 degC 17.6 / 10.6 / 5.0 ms;
+  // the learned dip against the baseline at 110 degC 14-30 / 14-40 / 14-36 N m shallower
+  // (40 ms: what 80 degC gave by itself). At 80 degC alone 50 ms changes 56 of 252 runs and
+  // no figure beyond its noise. 0: the floor from the declared contact.
+  double region3_drive_after_release_s = 0.050;
   double lock_slip_radps = 2.0;
   double lock_pa = 1.2e6;
   double lock_ramp_paps = 6e6;

@@ -113,6 +113,7 @@ struct ControllerState {
   BreakawayState breakaway;             // t34 from the off-going clutch's slip
   InertiaPhaseSamples inertia;          // for F0 (f0_identification.hpp)
   bool breakaway_decides_t34 = false;   // this shift: the turbine torque is above the ceiling
+  bool region3_drive_started = false;   // this shift: the Region-3 drive's floor applied (latched)
   Pi torque_pi, ratio_pi;
   Theta1 theta1;
   std::vector<double> p_s_samples;
