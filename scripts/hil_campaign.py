@@ -198,6 +198,10 @@ def summarise(results: list[dict]) -> dict:
         f0_err = [abs(r["shifts"][-1]["f0_n"] - r["plant_f0_n"]) / r["plant_f0_n"] for r in ad if r["shifts"]]
         det23 = [abs(s["det_err_t23_s"]) for r in ad for s in r["shifts"] if s["det_err_t23_s"] is not None]
         det34 = [abs(s["det_err_t34_s"]) for r in ad for s in r["shifts"] if s["det_err_t34_s"] is not None]
+        # The off-going clutch's breakaway after the true t34 (campaign_run's tie_up_s; None
+        # where the runs predate the record): a tie-up, and t34 read that late where the
+        # breakaway decides it.
+        tie_up = sorted(s["tie_up_s"] for r in ad for s in r["shifts"] if s.get("tie_up_s") is not None)
         # Fills the stroke stage's bound ended with the approach (shaper.hpp, stroke_max_s);
         # None where the runs predate the record.
         recorded_overdue = any("fill_overdue" in s for r in ad for s in r["shifts"])
@@ -268,10 +272,15 @@ def summarise(results: list[dict]) -> dict:
                 here = [s for s in picked if oil_bin(s) == t]
                 return sum(s.get("region3_drive_pa") is not None for s in here) / len(here) if here and recorded else None
 
+            def tie_up_p95(t):
+                v = sorted(s["tie_up_s"] for s in picked if oil_bin(s) == t and s.get("tie_up_s") is not None)
+                return v[int(0.95 * len(v))] if v else None
+
             per_oil = [{"oil_c": t,
                         "learned_shifts": len(learned_oil.get(t, {}).get("true_torque_dip_nm", [])),
                         "baseline_shifts": len(baseline_oil.get(t, {}).get("true_torque_dip_nm", [])),
                         "region3_driven_share": driven_share(t),
+                        "tie_up_p95_s": tie_up_p95(t),
                         **{q: difference(learned_oil.get(t, {}).get(q, []), baseline_oil.get(t, {}).get(q, []))
                            for q in OIL_QUALITY}}
                        for t in oils if t in learned_oil]
@@ -290,7 +299,9 @@ def summarise(results: list[dict]) -> dict:
             "detection_abs_error_s": {
                 "t23_p50": median(det23), "t23_p95": sorted(det23)[int(0.95 * len(det23))] if det23 else None,
                 "t34_p50": median(det34), "t34_p95": sorted(det34)[int(0.95 * len(det34))] if det34 else None,
-                "t23_late_shifts": sum(1 for e in det23 if e > LATE_T23_S), "t23_shifts": len(det23)},
+                "t23_late_shifts": sum(1 for e in det23 if e > LATE_T23_S), "t23_shifts": len(det23),
+                "tie_up_p50": median(tie_up) if tie_up else None,
+                "tie_up_p95": tie_up[int(0.95 * len(tie_up))] if tie_up else None},
             "fills_overdue": overdue,
             # The baseline does not learn: every one of its shifts is a sample of it (one
             # shift's dip alone scatters by +-10 N m: the max over the noisy observer).
@@ -430,16 +441,19 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float | None,
     lines += ["", "## Detection against the plant's truth", "",
               f"'t23 late' counts the adaptive shifts whose t23 was read more than {1e3 * LATE_T23_S:.0f} ms off the "
               "truth (a missed contact); 'fills overdue' those whose stroke stage outwaited its bound and took the "
-              "approach.", "",
-              "| plant | t23 p50 | t23 p95 | t34 p50 | t34 p95 | t23 late | fills overdue |",
-              "|---|---|---|---|---|---|---|"]
+              "approach. 'Tie-up' is the off-going clutch's breakaway after the true t34 (the plant's truth): the "
+              "two clutches held together, and t34 read that late where the breakaway decides it.", "",
+              "| plant | t23 p50 | t23 p95 | t34 p50 | t34 p95 | t23 late | fills overdue | tie-up p50 / p95 |",
+              "|---|---|---|---|---|---|---|---|"]
     for name, p in summary.items():
         d = p["detection_abs_error_s"]
         late = f"{d['t23_late_shifts']} of {d['t23_shifts']}" if "t23_late_shifts" in d else "-"
         overdue = p.get("fills_overdue")
         lines.append(f"| {name} | {fmt(d['t23_p50'], 1e3)} ms | {fmt(d['t23_p95'], 1e3)} ms | "
                      f"{fmt(d['t34_p50'], 1e3)} ms | {fmt(d['t34_p95'], 1e3)} ms | {late} | "
-                     f"{'-' if overdue is None else overdue} |")
+                     f"{'-' if overdue is None else overdue} | "
+                     + (f"{fmt(d['tie_up_p50'], 1e3)} / {fmt(d['tie_up_p95'], 1e3)} ms |"
+                        if d.get("tie_up_p95") is not None else "- |"))
     lines += ["", f"## Shift quality: calibrated baseline (all its shifts), first adaptive shift and last {LEARNED_SHIFTS} "
               "adaptive shifts (medians over runs)", "",
               "Dip, peak and energy are the plant's truth (output-shaft torque, on-coming clutch); "
@@ -476,14 +490,17 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float | None,
         lines += ["", f"## After learning minus the baseline, in the same oil ({OIL_BIN_C:g} degC bins)", "",
                   "The plant's oil changed through the runs, so the table above compares shifts in different oils in "
                   "different shares; here each of the learned shifts above is compared with the baseline's shifts in "
-                  "the same oil ('learned driven': the share of them the Region-3 drive, kept per oil, was on in). "
+                  "the same oil ('learned driven': the share of them the Region-3 drive, kept per oil, was on in; "
+                  "'tie-up p95': the off-going clutch's breakaway after the true t34 in them). "
                   "Negative is better; '-' where a bin holds fewer than two shifts of either.", "",
-                  "| plant | oil degC | learned / baseline shifts | learned driven | dip N m | energy J | shift time ms |",
-                  "|---|---|---|---|---|---|---|"]
+                  "| plant | oil degC | learned / baseline shifts | learned driven | tie-up p95 ms | dip N m | energy J | "
+                  "shift time ms |",
+                  "|---|---|---|---|---|---|---|---|"]
         for name, row in by_oil:
             share = row.get("region3_driven_share")
             lines.append(f"| {name} | {row['oil_c']:g} | {row['learned_shifts']} / {row['baseline_shifts']} | "
                          f"{'-' if share is None else format(100 * share, '.0f') + ' %'} | "
+                         f"{fmt(row.get('tie_up_p95_s'), 1e3)} | "
                          f"{verdict_cell(row['true_torque_dip_nm'], 1, '.1f')} | "
                          f"{verdict_cell(row['true_clutch_energy_j'], 1, '.0f')} | "
                          f"{verdict_cell(row['shift_time_s'], 1e3, '.0f')} |")

@@ -95,6 +95,9 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
     assert abs(run["shifts"][-1]["k1"] / 1.76e-10 - 0.5) < 0.5 * 0.05
+    # The plant's truth of the off-going clutch's breakaway after t34 (at 80 degC it lets go
+    # within a few ms of the plates).
+    assert all(s["tie_up_s"] is not None and abs(s["tie_up_s"]) < 0.01 for s in run["shifts"])
     # Each shift records its boost and where it ended against the plant's contact.
     for sh in run["shifts"]:
         assert 0.05 < sh["boost_time_s"] < 0.25
@@ -265,11 +268,19 @@ def test_learned_against_the_baseline_is_also_compared_in_the_same_oil():
     assert abs(rows[0]["true_torque_dip_nm"]["diff"] - 1.0) < 1e-9
     report = h.report(h.summarise(results), [], 20, 1.0)
     assert "## After learning minus the baseline, in the same oil (5 degC bins)" in report
-    assert "| nominal | 110 | 10 / 10 | - | 1.0 +- 0.5 (worse) |" in report  # the drive not recorded
+    assert "| nominal | 110 | 10 / 10 | - | - | 1.0 +- 0.5 (worse) |" in report  # drive, tie-up not recorded
+    assert "| fills overdue | tie-up p50 / p95 |" in report and "| - | - |\n" in report
     for i, sh in enumerate(results[1]["shifts"]):
         sh["region3_drive_pa"] = 90e3 if i % 3 == 0 else None  # on in 3 of the last ten (12, 15, 18)
-    assert h.summarise(results)["nominal"]["learned_minus_baseline_by_oil"][0]["region3_driven_share"] == 0.3
-    assert "| nominal | 110 | 10 / 10 | 30 % | 1.0 +- 0.5 (worse) |" in h.report(h.summarise(results), [], 20, 1.0)
+        sh["tie_up_s"] = 0.001 * i if i >= 10 else 0.0  # the hot shifts 10-19 ms
+    s = h.summarise(results)["nominal"]
+    assert s["learned_minus_baseline_by_oil"][0]["region3_driven_share"] == 0.3
+    assert abs(s["learned_minus_baseline_by_oil"][0]["tie_up_p95_s"] - 0.019) < 1e-12  # the learned shifts' own
+    d = s["detection_abs_error_s"]
+    assert abs(d["tie_up_p95"] - 0.019) < 1e-12 and abs(d["tie_up_p50"] - 0.005) < 1e-12  # all twenty shifts
+    report = h.report(h.summarise(results), [], 20, 1.0)
+    assert "| nominal | 110 | 10 / 10 | 30 % | 19.0 | 1.0 +- 0.5 (worse) |" in report
+    assert "| 5.0 / 19.0 ms |" in report
     # At one oil there is nothing to split: no table.
     one = [synthetic_run("baseline", [40.0] * 4), synthetic_run("adaptive", [40.0] * 4)]
     assert h.summarise(one)["nominal"]["learned_minus_baseline_by_oil"] is None

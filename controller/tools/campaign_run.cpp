@@ -249,6 +249,10 @@ int main(int argc, char** argv) {
         num(m.t23_declared_s >= 0 && s.truth.t23_s >= 0 ? m.start_s + m.t23_declared_s - s.truth.t23_s : nan);
     j["det_err_t34_s"] = num(m.t34_s >= 0 && s.truth.t34_s >= 0 ? s.det_err_t34_s : nan);
     j["oil_temperature_c"] = s.truth.oil_temperature_c;
+    // The off-going clutch's breakaway after the on-coming piston reached the plates (the
+    // plant's truth): a tie-up where positive, the time t34 is read late by where the
+    // breakaway decides it (shift_controller.cpp).
+    j["tie_up_s"] = num(s.truth.ofg_release_s >= 0 && s.truth.t34_s >= 0 ? s.truth.ofg_release_s - s.truth.t34_s : nan);
     j["stroke_pressure_pa"] = m.stroke_pressure_pa;
     j["boost_time_s"] = m.boost_time_s;
     j["fill_overdue"] = m.fill_overdue;
