@@ -149,6 +149,11 @@ def median(v):
     return statistics.median(v) if v else None
 
 
+def quantile(v, q: float):
+    """The sample at fraction q of the sorted values (the reports' p90 / p95); None if none."""
+    return sorted(v)[int(q * len(v))] if v else None
+
+
 def quartile_ratio(v: list[float]) -> float | None:
     """Q3 / Q1 - 1: the spread of the middle half, which one outlying run does not decide."""
     if len(v) < 2:
@@ -201,7 +206,7 @@ def summarise(results: list[dict]) -> dict:
         # The off-going clutch's breakaway after the true t34 (campaign_run's tie_up_s; None
         # where the runs predate the record): a tie-up, and t34 read that late where the
         # breakaway decides it.
-        tie_up = sorted(s["tie_up_s"] for r in ad for s in r["shifts"] if s.get("tie_up_s") is not None)
+        tie_up = [s["tie_up_s"] for r in ad for s in r["shifts"] if s.get("tie_up_s") is not None]
         # Fills the stroke stage's bound ended with the approach (shaper.hpp, stroke_max_s);
         # None where the runs predate the record.
         recorded_overdue = any("fill_overdue" in s for r in ad for s in r["shifts"])
@@ -273,8 +278,7 @@ def summarise(results: list[dict]) -> dict:
                 return sum(s.get("region3_drive_pa") is not None for s in here) / len(here) if here and recorded else None
 
             def tie_up_p95(t):
-                v = sorted(s["tie_up_s"] for s in picked if oil_bin(s) == t and s.get("tie_up_s") is not None)
-                return v[int(0.95 * len(v))] if v else None
+                return quantile([s["tie_up_s"] for s in picked if oil_bin(s) == t and s.get("tie_up_s") is not None], 0.95)
 
             per_oil = [{"oil_c": t,
                         "learned_shifts": len(learned_oil.get(t, {}).get("true_torque_dip_nm", [])),
@@ -297,11 +301,10 @@ def summarise(results: list[dict]) -> dict:
             "settled": {k: {"across_runs_iqr": quartile_ratio(settled_k[k]), "in_a_run_median": median(wander[k])}
                         for k in ("k1", "k2")},
             "detection_abs_error_s": {
-                "t23_p50": median(det23), "t23_p95": sorted(det23)[int(0.95 * len(det23))] if det23 else None,
-                "t34_p50": median(det34), "t34_p95": sorted(det34)[int(0.95 * len(det34))] if det34 else None,
+                "t23_p50": median(det23), "t23_p95": quantile(det23, 0.95),
+                "t34_p50": median(det34), "t34_p95": quantile(det34, 0.95),
                 "t23_late_shifts": sum(1 for e in det23 if e > LATE_T23_S), "t23_shifts": len(det23),
-                "tie_up_p50": median(tie_up) if tie_up else None,
-                "tie_up_p95": tie_up[int(0.95 * len(tie_up))] if tie_up else None},
+                "tie_up_p50": median(tie_up), "tie_up_p95": quantile(tie_up, 0.95)},
             "fills_overdue": overdue,
             # The baseline does not learn: every one of its shifts is a sample of it (one
             # shift's dip alone scatters by +-10 N m: the max over the noisy observer).
@@ -311,9 +314,9 @@ def summarise(results: list[dict]) -> dict:
             "learned_minus_baseline_by_oil": per_oil,
             "dip_tail": {
                 "baseline_max_nm": worst_base,
-                "first_p90_nm": first_dips[int(0.9 * len(first_dips))] if first_dips else None,
+                "first_p90_nm": quantile(first_dips, 0.9),
                 "first_max_nm": first_dips[-1] if first_dips else None,
-                "first_over_boost_p90_s": first_over[int(0.9 * len(first_over))] if first_over else None,
+                "first_over_boost_p90_s": quantile(first_over, 0.9),
                 "harsh_nm": harsh,
                 "runs_first_beyond_baseline": sum(1 for d in first_dips if harsh is not None and d > harsh),
                 "shifts_beyond_baseline": {"median": median(beyond), "max": max(beyond) if beyond else None,
