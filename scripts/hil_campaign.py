@@ -347,6 +347,15 @@ def pi_wait_name(value) -> str:
     return ("always" if value else "never") if isinstance(value, bool) else str(value)
 
 
+def speed_change_settings(settings: dict) -> str:
+    """The inertia phase's speed change (session 17): its own time in the feed-forward and
+    whether the reference was re-aimed at it. Older runs: the phase's time for both."""
+    if not settings.get("speed_change_s"):
+        return ""
+    return (f", speed change {1e3 * settings['speed_change_s']:.0f} ms"
+            + (" (the reference re-aimed at its start)" if settings.get("speed_change_reaim") else ""))
+
+
 def settings_line(settings: dict | None, tool_args: list[str]) -> str:
     """What the controller ran with (campaign_run's 'controller' record), so a report says
     which calibration its figures belong to."""
@@ -365,6 +374,7 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
                f"{settings['region3_drive_cell_c']:g} degC apart" if "region3_drive_cell_c" in settings else "")
             + (f", its floor held until the model puts t34 {1e3 * settings['region3_drive_after_release_s']:.0f} ms past the "
                "off-going release" if settings.get("region3_drive_after_release_s") else "")
+            + speed_change_settings(settings)
             + (f", first fill {1e3 * settings['first_boost_cap_s']:.0f} ms then {settings['approach_pa'] / 1e3:.0f} kPa"
                if "first_boost_cap_s" in settings else "")
             + (f" for {1e3 * settings['approach_fill_s']:.0f} ms" if "approach_fill_s" in settings else "")

@@ -232,6 +232,11 @@ def test_the_settings_line_names_the_torque_pis_wait_old_records_included():
     assert "its floor held until the model puts t34 40 ms past the off-going release" in h.settings_line(timed, [])
     assert "off-going release" not in h.settings_line(dict(cells, region3_drive_after_release_s=0.0), [])
     assert "off-going release" not in h.settings_line(cells, [])  # runs from before session 16
+    first = dict(base, first_boost_cap_s=0.105, approach_pa=200e3, speed_change_s=0.25)
+    assert "off-going margin 1.15, speed change 250 ms, first fill 105 ms" in h.settings_line(first, [])
+    reaimed = h.settings_line(dict(base, speed_change_s=0.25, speed_change_reaim=True), [])
+    assert "speed change 250 ms (the reference re-aimed at its start)" in reaimed
+    assert "speed change" not in h.settings_line(base, [])  # runs from before session 17
 
 
 def test_the_oil_line_names_each_schedule():

@@ -56,6 +56,8 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "torque_phase", Dim::kTime, &p.loops.torque_phase_s},
       {"loops", "torque_law_min", Dim::kTime, &p.loops.torque_law_min_s},
       {"loops", "inertia_phase", Dim::kTime, &p.loops.inertia_phase_s},
+      {"loops", "speed_change", Dim::kTime, &p.loops.speed_change_s},  // 0: inertia_phase
+      {"loops", "speed_change_slip", Dim::kAngularSpeed, &p.loops.speed_change_slip_radps},
       {"loops", "ofg_margin", Dim::kDimensionless, &p.loops.ofg_margin},  // capacity over the torque still carried
       {"loops", "ofg_floor", Dim::kTorque, &p.loops.ofg_floor_nm},
       {"loops", "region3_drive", Dim::kPressure, &p.loops.region3_drive_pa},
@@ -113,6 +115,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       bool* flag = s == "strategy" && k == "adaptive"                ? &p.shaper.adaptive
                    : s == "detector" && k == "driveline_observer"  ? &p.use_driveline_observer
                    : s == "detector" && k == "t34_from_breakaway" ? &p.t34_from_breakaway
+                   : s == "loops" && k == "speed_change_reaim"     ? &p.loops.speed_change_reaim
                    : s == "adapter" && k == "identify_f0"         ? &a.identify_f0
                    : s == "shaper" && k == "boost_cap_from_approach" ? &p.shaper.boost_cap_from_approach
                    : s == "shaper" && k == "cap_follows_temperature" ? &p.shaper.cap_follows_temperature
@@ -157,6 +160,8 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
   if (!(p.loops.ofg_margin >= 1.0))  // below 1 the off-going clutch slips while it must still hold: a flare
     throw std::runtime_error(fmt::format("{}: loops.ofg_margin must be at least 1", path));
   if (!(p.loops.inertia_phase_s > 0)) throw std::runtime_error(fmt::format("{}: loops.inertia_phase must be positive", path));
+  if (!(p.loops.speed_change_slip_radps > 0))
+    throw std::runtime_error(fmt::format("{}: loops.speed_change_slip must be positive", path));
   // The fill's end by the clock cannot come before the boost's (0: by the detected t23).
   if (p.shaper.baseline_fill_s > 0 && p.shaper.baseline_fill_s < p.shaper.baseline_boost_s)
     throw std::runtime_error(fmt::format("{}: shaper.baseline_fill must be 0 (the detected t23 ends the fill) or at least "

@@ -436,6 +436,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.phase = Phase::kInertia;
         s.phase_start_s = in.t_s;
         s.t_inertia_start_s = in.t_s;
+        s.t_speed_change_s = -1;
         s.w_o_at_inertia = in.output_radps;
         // The turbine torque now: the converter has answered the drag, so the frozen value
         // is several N m low. The off-going clutch still carries it less the on-coming's.
@@ -467,9 +468,27 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.onc_cmd_pa = torque_phase_onc_pa(s, p, tt, in.t_s, onc_slip_radps, dt);
       } else {
         const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.inertia_phase_s);
-        const double sr_target = d.ratio_1 + (d.ratio_2 - d.ratio_1) * frac;
+        double sr_target = d.ratio_1 + (d.ratio_2 - d.ratio_1) * frac;
+        const double change_s = p.loops.speed_change_s > 0 ? p.loops.speed_change_s : p.loops.inertia_phase_s;
+        if (p.loops.speed_change_reaim) {
+          // From where the reference stands, not from the measured ratio: a reference that
+          // jumped back would drop the PI's proportional push just after the breakaway,
+          // where the shaft's torque is recovering from its dip.
+          const double ofg_slip_radps = d.ratio_1 * in.output_radps - in.turbine_radps;
+          if (s.t_speed_change_s < 0 && ofg_slip_radps >= p.loops.speed_change_slip_radps) {
+            const double rate = (d.ratio_1 - d.ratio_2) * in.output_radps / change_s;  // rad/s^2
+            s.t_speed_change_s = std::max(s.phase_start_s, in.t_s - ofg_slip_radps / std::max(1.0, rate));
+            s.t_ratio_reaim_s = in.t_s;
+            s.ratio_ref_at_reaim = sr_target;
+          }
+          if (s.t_speed_change_s >= 0) {
+            const double left_s = s.t_speed_change_s + change_s - s.t_ratio_reaim_s;
+            const double f = left_s > 0 ? std::min(1.0, (in.t_s - s.t_ratio_reaim_s) / left_s) : 1.0;
+            sr_target = s.ratio_ref_at_reaim + (d.ratio_2 - s.ratio_ref_at_reaim) * f;
+          }
+        }
         const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
-        const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / p.loops.inertia_phase_s;  // rad/s^2
+        const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / change_s;  // rad/s^2
         const double ff = p.onc_map.pressure_for(tt + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
         const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);
         s.onc_cmd_pa = std::clamp(std::max(ff + fb, region3_drive_floor_pa(s, p, onc_slip_radps)), 0.0, p.line_pa);

@@ -197,6 +197,8 @@ int main(int argc, char** argv) {
                        {"region3_drive_oil_band_c", loops.region3_drive_oil_band_c},
                        {"region3_drive_cell_c", loops.region3_drive_cell_c},
                        {"region3_drive_after_release_s", loops.region3_drive_after_release_s},
+                       {"speed_change_s", loops.speed_change_s},
+                       {"speed_change_reaim", loops.speed_change_reaim},
                        {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},
                        {"first_boost_cap_s", cfg.controller.shaper.first_boost_cap_s},
                        {"stroke_max_s", cfg.controller.shaper.stroke_max_s},

@@ -896,3 +896,84 @@ TEST(ClosedLoop, TheRegion3DriveWaitsForTheOffGoingClutchsRelease) {
   EXPECT_LT(timed.det_err_t34_ms, 0.5 * untimed.det_err_t34_ms);
   EXPECT_LT(timed.dip_nm, untimed.dip_nm - 3.0);
 }
+
+// The feed-forward sized for the speed change as it is asked for
+// (ClosedLoopParams::speed_change_s 0.25 s, against the phase's 0.30): the step at the
+// plates tears the off-going clutch loose more sharply, and the breakaway's read of t34 is
+// sharper. K_is -10 %, whose read spread most at 80 degC (campaign t34 p95 5.0 ms), learning
+// from K1 x0.71 over two noise seeds.
+TEST(ClosedLoop, TheSpeedChangesFeedForwardSharpensTheBreakawaysT34) {
+  auto run = [](double speed_change_s) {
+    std::vector<double> err_ms;
+    for (uint64_t seed : {3u, 8u}) {
+      harness::ClosedLoopConfig cfg;
+      cfg.seed = seed;
+      cfg.plant.onc.k_iso_npm *= 0.9;
+      cfg.plant.sequence.repetitions = 30;
+      cfg.controller.loops.speed_change_s = speed_change_s;
+      cfg.after_shift = learning_from(cfg, 0.71, 1.0);
+      const auto r = harness::run_closed_loop(cfg);
+      EXPECT_EQ(r.shifts.size(), 30u);
+      for (const auto& s : r.shifts) {
+        EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+        if (s.summary.index >= 5 && s.summary.t34_s >= 0 && s.truth.t34_s >= 0) err_ms.push_back(1e3 * std::abs(s.det_err_t34_s));
+      }
+    }
+    const double p90 = quantile(err_ms, 0.9), worst = quantile(err_ms, 1.0);
+    const auto over4 = std::count_if(err_ms.begin(), err_ms.end(), [](double e) { return e > 4.0; });
+    std::printf("speed change %3.0f ms in the feed-forward (0: the phase's): %zu shifts, |t34 read - truth| p90 %.1f ms, "
+                "worst %.1f, %td over 4 ms\n", speed_change_s * 1e3, err_ms.size(), p90, worst, over4);
+    EXPECT_GE(err_ms.size(), 40u);
+    return p90;
+  };
+  const double sized = run(0.25), phase = run(0);
+  EXPECT_LT(sized, phase - 0.5);
+}
+
+// The reference re-aimed at the speed change (ClosedLoopParams::speed_change_reaim). With
+// the phase's one ramp, a learned shift, whose plates come sooner into the phase, gets a
+// longer and gentler change than the baseline's (x_free +10 %: campaign peak 135.3 against
+// 141.7 N m); re-aimed, the change keeps its own time from the breakaway in both, and their
+// peaks come together. The feed-forward is the same 0.25 s change in all four runs.
+TEST(ClosedLoop, TheReaimedSpeedChangeRunsLearnedAndBaselineShiftsAlike) {
+  struct Figures {
+    double change_ms = 0, energy_j = 0, peak_nm = 0;  // breakaway to lock-up; means over the shifts counted
+  };
+  auto run = [](bool reaim, bool adaptive) {
+    Figures f;
+    int n = 0;
+    harness::ClosedLoopConfig cfg;
+    cfg.seed = 2;
+    cfg.plant.onc.x_free_m *= 1.1;
+    cfg.plant.sequence.repetitions = adaptive ? 30 : 10;
+    cfg.controller.loops.speed_change_s = 0.25;
+    cfg.controller.loops.speed_change_reaim = reaim;
+    cfg.controller.shaper.adaptive = adaptive;
+    auto learn = learning_from(cfg);
+    cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
+      EXPECT_FALSE(r.summary.aborted) << r.summary.abort_reason;
+      if (adaptive) learn(r, cs, cp);
+      if ((adaptive && r.summary.index < 10) || r.truth.ofg_release_s < 0 || r.truth.lockup_s < 0) return;
+      f.change_ms += 1e3 * (r.truth.lockup_s - r.truth.ofg_release_s);
+      f.energy_j += r.truth_quality.clutch_energy_j;
+      f.peak_nm += r.truth_quality.torque_peak_nm;
+      ++n;
+    };
+    EXPECT_EQ(harness::run_closed_loop(cfg).shifts.size(), adaptive ? 30u : 10u);
+    EXPECT_GE(n, 8);
+    f.change_ms /= std::max(1, n);
+    f.energy_j /= std::max(1, n);
+    f.peak_nm /= std::max(1, n);
+    std::printf("reference %-30s %-8s: breakaway to lock-up %.1f ms, clutch energy %.0f J, peak %.1f N m\n",
+                reaim ? "re-aimed at the speed change," : "the phase's one ramp,", adaptive ? "learned" : "baseline",
+                f.change_ms, f.energy_j, f.peak_nm);
+    return f;
+  };
+  const Figures one_learned = run(false, true), one_baseline = run(false, false);
+  const Figures reaimed_learned = run(true, true), reaimed_baseline = run(true, false);
+  const double one_gap = one_baseline.peak_nm - one_learned.peak_nm;
+  EXPECT_GT(one_gap, 3.0);
+  EXPECT_LT(std::abs(reaimed_baseline.peak_nm - reaimed_learned.peak_nm), 0.4 * one_gap);
+  EXPECT_GT(reaimed_learned.peak_nm, one_learned.peak_nm + 0.5);
+  EXPECT_LT(reaimed_baseline.peak_nm, one_baseline.peak_nm - 0.5);
+}

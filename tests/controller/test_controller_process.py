@@ -154,6 +154,11 @@ def test_controller_config_takes_units(tmp_path):
     ("[loops]\nregion3_drive_after_release = \"50 degC\"\n",
      "'degC' is a temperature (degC), but loops.region3_drive_after_release is a time"),
     ("[loops]\nregion3_drive_after_release = \"-50 ms\"\n", "loops.region3_drive_after_release must be a non-negative"),
+    ("[loops]\nspeed_change = \"250 kPa\"\n", "'kPa' is a pressure (Pa), but loops.speed_change is a time"),
+    ("[loops]\nspeed_change = \"-250 ms\"\n", "loops.speed_change must be a non-negative"),
+    ("[loops]\nspeed_change_reaim = \"yes\"\n", "loops.speed_change_reaim must be true or false"),
+    ("[loops]\nspeed_change_slip = \"5 ms\"\n", "'ms' is a time (s), but loops.speed_change_slip is an angular speed"),
+    ("[loops]\nspeed_change_slip = 0\n", "loops.speed_change_slip must be positive"),
     ("[adapter]\ntemperature_group = -5.0\n", "adapter.temperature_group must be a non-negative finite value"),
     ("[adapter]\ntemperature_group = \"5 kPa\"\n", "adapter.temperature_group"),
 ])

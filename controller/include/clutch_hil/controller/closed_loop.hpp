@@ -7,8 +7,10 @@
 // clutch is commanded just above the torque it still has to carry, so there is neither
 // tie-up (both holding) nor neutral (neither holding).
 // Inertia phase: the speed ratio follows a ramp from ratio_1 to ratio_2 over T_ip; the
-// pressure is the feed-forward of turbine torque plus the torque that decelerates the
-// turbine side, plus a PI on the speed-ratio error. Lock-up when the slip is small.
+// pressure is the feed-forward of turbine torque plus the torque J_t (r1 - r2) w_o / T_sc
+// that decelerates the turbine side over the speed change's own time T_sc (it begins only
+// at the off-going clutch's breakaway), plus a PI on the speed-ratio error. Lock-up when
+// the slip is small.
 #pragma once
 
 #include <optional>
@@ -85,6 +87,42 @@ struct ClosedLoopParams {
   // changes the reference the results are stated against.
   TorquePiWait torque_pi_waits_for_contact = TorquePiWait::kAfterApproach;
   double inertia_phase_s = 0.30;
+  // The speed change's own time, from the off-going clutch's breakaway to ratio_2 (0, the
+  // default: inertia_phase_s). The speed cannot change before the off-going clutch lets go,
+  // at t34 where the turbine torque is above Region 3's ceiling, 50-80 ms into the phase, and
+  // the ramp from the phase's start then asks for it to be done by the phase's end: in
+  // 0.22-0.25 s, not 0.30. The feed-forward's deceleration torque J_t (r1 - r2) w_o / T is
+  // that of the change as it is asked for when T is this; with 0.30 it is ~20 % short and
+  // the PI makes up the rest after the breakaway. Why it matters beyond the loop: the harder
+  // step at the plates tears the off-going clutch loose more sharply and the breakaway's
+  // read of t34 is sharper. Campaign at 80 degC with 0.25 s (/tmp/s17_one against
+  // /tmp/one_final; controller/README.md, session 17): t34 p95 K_is -10 % 5.0 -> 3.7 ms, x_max
+  // -10 % 4.2 -> 3.4, x_free -10 % 8.1 -> 7.2, nominal 3.4 -> 3.2; converged 220 against 222
+  // of 225 (over 50 more starts on x_max +10 % / x_free -10 %: 49 / 46 against 47 / 47),
+  // against the truth 225 against 221; the baseline's dip 0.1-2.0 N m and energy 0-21 J lower
+  // too. Not the default yet: three tests of other mechanisms move with it (the fixed drive's
+  // misses on x_free -10 % no longer above the learned margin's, 36 / 36 of 128 shifts against
+  // 39 / 31; the 40 ms torque phase's dip no longer below the 50 ms one's; the unlearned
+  // detection test's pooled t34 p95 4.4 against 4.0 ms over 54 shifts, ~4.5 for both over
+  // 108), and their evidence has to be made again under it first.
+  double speed_change_s = 0.0;
+  // The reference re-aimed at the speed change (false: the phase's one ramp). Once the
+  // off-going clutch's slip -(w_t - r1 w_o) reaches speed_change_slip_radps, the reference
+  // goes from where it stands to ratio_2 at speed_change_s after the change began (the slip's
+  // time at that rate, back from now). Before that the phase's ramp stands: its PI, winding
+  // up against the held clutch, is what pushes an undriven piston to the plates (with the
+  // reference held at ratio_1 until the change, t34 came ~25 ms later and the dips were
+  // 62-68 N m against 48-52; traced). Not the default, as it moves the reference: the one
+  // ramp gives a shift whose plates come late into the phase (the baseline's, 70-80 ms in
+  // against a learned shift's 55-60) a shorter, harder change, and re-aimed the two run alike
+  // (x_free +10 %, test TheReaimedSpeedChangeRunsLearnedAndBaselineShiftsAlike: breakaway to
+  // lock-up 274 / 283 ms learned / baseline against 273 / 263, peaks 138.0 / 138.6 N m
+  // against 135.9 / 143.1, the baseline's energy 1699 against 1671 J). Campaign at 80 degC
+  // (/tmp/sc25_one against /tmp/sc25nr_one): the learned peak 1-4 N m higher, the baseline's
+  // 1-4 lower, energies within ~15 J; learned minus baseline energy -43..+23 J (worse on two
+  // plants) against -35..+36 (worse on three), the peak -0.2..-2.8 N m against -2.2..-6.5.
+  bool speed_change_reaim = false;
+  double speed_change_slip_radps = 5.0;
   double kp_torque_papnm = 600, ki_torque_papnms = 15000;
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;
   double ofg_margin = 1.15;        // OFG capacity over the torque it must still carry
