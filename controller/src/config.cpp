@@ -68,6 +68,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "region3_drive_after_release", Dim::kTime, &p.loops.region3_drive_after_release_s},
       {"loops", "lock_pressure", Dim::kPressure, &p.loops.lock_pa},
       {"detector", "lag", Dim::kTime, &p.detector.lag_s, true},
+      {"detector", "breakaway_steep", Dim::kSiOnly, &p.breakaway.steep_radps2},  // rad/s^2; 0: off
       {"detector", "t23_lag", Dim::kTime, &p.detector.t23_lag_s},
       {"detector", "onset_lag", Dim::kTime, &p.onset.lag_s, true},
       {"detector", "onset_threshold", Dim::kDimensionless, &p.onset.z},

@@ -170,7 +170,10 @@ void breakaway_add(BreakawayState& s, double t, double ofg_slip_radps, const Bre
   const double rise = h.slope * (t - h.tau_s);
   if (s.seen_samples < 0 && rise >= p.rise_radps && h.sse_const - h.sse >= p.z * p.z * noise_var) s.seen_samples = 0;
   else if (s.seen_samples >= 0) ++s.seen_samples;
-  if (s.seen_samples >= p.settle_samples) s.t34_s = h.tau_s;
+  if (s.seen_samples >= p.settle_samples) {
+    s.t34_s = h.tau_s;
+    s.slope_radps2 = h.slope;
+  }
 }
 
 }  // namespace clutch_hil::controller

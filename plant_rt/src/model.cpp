@@ -351,10 +351,28 @@ EventResult apply_events(State& x, Modes& m, const Inputs& u, const PlantParams&
       slip_reached_zero(x, m, u, p, false, unused);
     }
   }
+  release_overloaded_locks(x, m, u, p);
   // Re-initialisation happens after every root, even if nothing changed (a grazing root),
   // so that the integrator restarts cleanly past it.
   r.changed = true;
   return r;
+}
+
+bool release_overloaded_locks(const State& x, Modes& m, const Inputs& u, const PlantParams& p) {
+  if (m.onc != FrictionMode::kLocked && m.ofg != FrictionMode::kLocked) return false;
+  const Eval e = evaluate(x, u, p, m);
+  const double st_onc = p.onc.mu_static * p.onc.radius_m * p.onc.faces * e.onc.clamp;
+  const double st_ofg = p.ofg.mu_static * p.ofg.radius_m * p.ofg.faces * e.ofg.clamp;
+  bool released = false;
+  if (m.onc == FrictionMode::kLocked && std::abs(e.dr.t_onc) > st_onc) {
+    break_away(x, m, u, p, true);
+    released = true;
+  }
+  if (m.ofg == FrictionMode::kLocked && std::abs(e.dr.t_ofg) > st_ofg) {
+    break_away(x, m, u, p, false);
+    released = true;
+  }
+  return released;
 }
 
 void settle_modes(State& x, Modes& m, const Inputs& u, const PlantParams& p) {
@@ -366,11 +384,7 @@ void settle_modes(State& x, Modes& m, const Inputs& u, const PlantParams& p) {
   const double s_ofg = x[ix::kTurbine] - d.ratio_1 * x[ix::kOutput];
   if (m.onc == FrictionMode::kSlip) m.onc_dir = s_onc >= 0 ? 1 : -1;
   if (m.ofg == FrictionMode::kSlip) m.ofg_dir = s_ofg >= 0 ? 1 : -1;
-  const Eval e = evaluate(x, u, p, m);
-  const double st_onc = p.onc.mu_static * p.onc.radius_m * p.onc.faces * e.onc.clamp;
-  const double st_ofg = p.ofg.mu_static * p.ofg.radius_m * p.ofg.faces * e.ofg.clamp;
-  if (m.onc == FrictionMode::kLocked && std::abs(e.dr.t_onc) > st_onc) break_away(x, m, u, p, true);
-  if (m.ofg == FrictionMode::kLocked && std::abs(e.dr.t_ofg) > st_ofg) break_away(x, m, u, p, false);
+  release_overloaded_locks(x, m, u, p);
 }
 
 State state_scales(const PlantParams& p) {

@@ -199,6 +199,15 @@ void PlantSim::step() {
     });
     t_ = t1;
     std::copy(integ_->y(), integ_->y() + ix::kSize, x_.begin());
+    {
+      const Modes before_modes = modes_;
+      if (release_overloaded_locks(x_, modes_, inputs_at(t_), p_)) {
+        ++mode_switches_;
+        if (before_modes.ofg == FrictionMode::kLocked && modes_.ofg == FrictionMode::kSlip && shift_.ofg_release_s < 0)
+          shift_.ofg_release_s = t_;
+        integ_->reinit(t_, x_.data());
+      }
+    }
     const bool timed_out = phase_ == SequencePhase::kDriving && t_ - phase_start_s_ > p_.sequence.shift_timeout_s;
     if (phase_ == SequencePhase::kDriving && (modes_.onc == FrictionMode::kLocked || timed_out)) {
       shift_.timed_out = timed_out;

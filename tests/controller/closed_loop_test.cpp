@@ -977,3 +977,46 @@ TEST(ClosedLoop, TheReaimedSpeedChangeRunsLearnedAndBaselineShiftsAlike) {
   EXPECT_GT(reaimed_learned.peak_nm, one_learned.peak_nm + 0.5);
   EXPECT_LT(reaimed_baseline.peak_nm, one_baseline.peak_nm - 0.5);
 }
+
+// A locked clutch never carries more than its static capacity (plant,
+// release_overloaded_locks). Found at 15 % pedal: with t34 read from a steep breakaway
+// (detector.breakaway_steep) the Region-3 drive turned on, the on-coming piston reached the
+// plates while the locked off-going clutch was at its limit, CVODE's friction root sat in
+// its zero band at that restart and the crossing went unreported: the off-going clutch
+// stayed locked carrying up to 230 N m on no clamp force, the shaft at -340 N m (dips of
+// 418 N m, 22 kJ in the clutch, every driven shift).
+TEST(ClosedLoop, ALockedClutchNeverCarriesMoreThanItsStaticCapacity) {
+  harness::ClosedLoopConfig cfg;
+  cfg.plant.sequence.pedal = 0.15;
+  cfg.plant.sequence.repetitions = 8;
+  cfg.controller.breakaway.steep_radps2 = 500;
+  cfg.after_shift = learning_from(cfg);
+  double worst_excess_nm = 0;
+  int locked_ticks = 0;
+  cfg.on_tick = [&](const plant::PlantSim& pl, const controller::ControllerState&, const controller::ControllerInputs&) {
+    const auto o = pl.truth();
+    const auto& pp = pl.params();
+    auto check = [&](bool locked, const plant::ClutchParams& c, double clamp_n, double torque_nm) {
+      if (!locked) return;
+      ++locked_ticks;
+      worst_excess_nm = std::max(worst_excess_nm, std::abs(torque_nm) - c.mu_static * c.radius_m * c.faces * clamp_n);
+    };
+    check(pl.modes().ofg == plant::FrictionMode::kLocked, pp.ofg, o.ofg.clamp_n, o.ofg.torque_nm);
+    check(pl.modes().onc == plant::FrictionMode::kLocked, pp.onc, o.onc.clamp_n, o.onc.torque_nm);
+  };
+  const auto r = harness::run_closed_loop(cfg);
+  ASSERT_EQ(r.shifts.size(), 8u);
+  double worst_dip_nm = 0;
+  int driven = 0;
+  for (const auto& s : r.shifts) {
+    EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+    worst_dip_nm = std::max(worst_dip_nm, s.truth_quality.torque_dip_nm);
+    driven += s.summary.region3_driven;
+  }
+  std::printf("15 %% pedal: %d locked ticks, worst torque over the static capacity %.2f N m; %d driven shifts, worst dip "
+              "%.1f N m\n", locked_ticks, worst_excess_nm, driven, worst_dip_nm);
+  EXPECT_GT(locked_ticks, 1000);
+  EXPECT_GE(driven, 2);  // the case that exposed it ran
+  EXPECT_LT(worst_excess_nm, 0.5);
+  EXPECT_LT(worst_dip_nm, 60.0);
+}

@@ -110,11 +110,18 @@ struct BreakawayParams {
   // Used only where the turbine torque exceeds the calibrated ceiling by this fraction
   // (the ceiling's own tolerance): below it the clutch may take over in Region 3.
   double ceiling_margin = 0.05;
+  // Below that margin a breakaway at least this steep (its hinge's slope) still decides t34
+  // (0: off, the ceiling crossing decides). A clutch let go at the plates releases the
+  // turbine against the on-coming clutch's jump to Region 4 (~1000 rad/s^2 in the slip's
+  // first ~8 ms); one the on-coming clutch takes over in Region 3 lets go at the small
+  // excess of its capacity over the turbine torque, and slowly.
+  double steep_radps2 = 0.0;
 };
 struct BreakawayState {
   std::vector<double> t_s, slip_radps;  // -(w_t - r1 w_o) since the inertia phase began
   int seen_samples = -1;                // since the onset became significant (-1: not yet)
   double t34_s = -1;
+  double slope_radps2 = 0;              // the hinge's rise when t34_s was set
 };
 // Adds one sample of the off-going clutch's slip (w_t - r1 w_o); sets t34_s once found.
 void breakaway_add(BreakawayState& s, double t_s, double ofg_slip_radps, const BreakawayParams& p);

@@ -99,6 +99,14 @@ struct EventResult {
 EventResult apply_events(State& x, Modes& m, const Inputs& u, const PlantParams& p, const int* rootsfound);
 // Settles modes consistent with a state (after a reset), without an event.
 void settle_modes(State& x, Modes& m, const Inputs& u, const PlantParams& p);
+// Breaks away a locked clutch that must carry more than its static capacity; true if one
+// did. Why, beside the friction roots: a root function that sits within CVODE's zero band
+// at a restart (another event at nearly the same instant, e.g. the on-coming piston
+// reaching the plates while the off-going clutch is at its limit) is inactive there, and
+// when it then moves away from zero negative CVODE reports no crossing: the clutch stayed
+// locked carrying 200 N m on no clamp force (traced at 15 % pedal). Checked after every
+// event and at every tick's end.
+bool release_overloaded_locks(const State& x, Modes& m, const Inputs& u, const PlantParams& p);
 
 // Scales of the states, for the absolute tolerances.
 State state_scales(const PlantParams& p);
