@@ -461,9 +461,12 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       if (s.breakaway_decides_t34 && s.detector.t34_s < 0) {
         breakaway_add(s.breakaway, in.t_s, in.turbine_radps - d.ratio_1 * in.output_radps, p.breakaway);
         if (s.breakaway.t34_s >= 0) s.detector.t34_s = std::max(s.detector.t23_s, s.breakaway.t34_s);
-      } else if (p.t34_from_breakaway && p.breakaway.steep_radps2 > 0 && s.detector.t34_s < 0 && s.breakaway.t34_s < 0) {
+      } else if (p.t34_from_breakaway && p.breakaway.steep_radps2 > 0 && s.breakaway.t34_s < 0) {
         // The turbine torque estimate did not clear the ceiling's margin: the ceiling
-        // crossing decides unless the off-going clutch is seen let go at the plates first.
+        // crossing decides unless the off-going clutch is seen let go at the plates. Watched
+        // on past the crossing: where the clutch held to the plates the torque estimate
+        // crosses the ceiling only after them (traced: 4-13 ms), before the breakaway is
+        // significant, and a steep breakaway is the better mark.
         breakaway_add(s.breakaway, in.t_s, in.turbine_radps - d.ratio_1 * in.output_radps, p.breakaway);
         if (s.breakaway.t34_s >= 0 && s.breakaway.slope_radps2 >= p.breakaway.steep_radps2)
           s.detector.t34_s = std::max(s.detector.t23_s, s.breakaway.t34_s);

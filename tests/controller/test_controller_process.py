@@ -159,6 +159,8 @@ def test_controller_config_takes_units(tmp_path):
     ("[loops]\nspeed_change_reaim = \"yes\"\n", "loops.speed_change_reaim must be true or false"),
     ("[loops]\nspeed_change_slip = \"5 ms\"\n", "'ms' is a time (s), but loops.speed_change_slip is an angular speed"),
     ("[loops]\nspeed_change_slip = 0\n", "loops.speed_change_slip must be positive"),
+    ("[detector]\nbreakaway_steep = -500\n", "detector.breakaway_steep must be a non-negative"),
+    ("[detector]\nbreakaway_steep = \"500 ms\"\n", "detector.breakaway_steep"),
     ("[adapter]\ntemperature_group = -5.0\n", "adapter.temperature_group must be a non-negative finite value"),
     ("[adapter]\ntemperature_group = \"5 kPa\"\n", "adapter.temperature_group"),
 ])
