@@ -111,10 +111,11 @@ struct BreakawayParams {
   // (the ceiling's own tolerance): below it the clutch may take over in Region 3.
   double ceiling_margin = 0.05;
   // Below that margin a breakaway at least this steep (its hinge's slope) still decides t34,
-  // over the ceiling crossing even if that came first (0: off, the ceiling crossing decides). A clutch let go at the plates releases the
-  // turbine against the on-coming clutch's jump to Region 4 (~1000 rad/s^2 in the slip's
-  // first ~8 ms); one the on-coming clutch takes over in Region 3 lets go at the small
-  // excess of its capacity over the turbine torque, and slowly.
+  // over the ceiling crossing even if that came first (0: off, the ceiling crossing
+  // decides). A clutch let go at the plates releases the turbine against the on-coming
+  // clutch's jump to Region 4 (~1000 rad/s^2 in the slip's first ~8 ms); one the on-coming
+  // clutch takes over in Region 3 lets go at the small excess of its capacity over the
+  // turbine torque, and slowly.
   double steep_radps2 = 0.0;
 };
 struct BreakawayState {
