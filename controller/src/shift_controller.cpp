@@ -458,17 +458,16 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       // The first samples after the hand-over: the off-going clutch's venting is least known.
       if (in.t_s - s.t_inertia_start_s >= p.ofg_release_s)
         detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), detector_params(s, p));
-      if (s.breakaway_decides_t34 && s.detector.t34_s < 0) {
+      // Where the turbine torque estimate did not clear the ceiling's margin the ceiling
+      // crossing decides, unless the off-going clutch is seen let go at the plates (a steep
+      // breakaway, BreakawayParams::steep_radps2). Watched on past the crossing: where the
+      // clutch held to the plates the torque estimate crosses the ceiling only after them
+      // (traced: 4-13 ms), before the breakaway is significant, and the breakaway is the
+      // better mark.
+      const bool watch_breakaway = !s.breakaway_decides_t34 && p.t34_from_breakaway && p.breakaway.steep_radps2 > 0;
+      if ((s.breakaway_decides_t34 && s.detector.t34_s < 0) || (watch_breakaway && s.breakaway.t34_s < 0)) {
         breakaway_add(s.breakaway, in.t_s, in.turbine_radps - d.ratio_1 * in.output_radps, p.breakaway);
-        if (s.breakaway.t34_s >= 0) s.detector.t34_s = std::max(s.detector.t23_s, s.breakaway.t34_s);
-      } else if (p.t34_from_breakaway && p.breakaway.steep_radps2 > 0 && s.breakaway.t34_s < 0) {
-        // The turbine torque estimate did not clear the ceiling's margin: the ceiling
-        // crossing decides unless the off-going clutch is seen let go at the plates. Watched
-        // on past the crossing: where the clutch held to the plates the torque estimate
-        // crosses the ceiling only after them (traced: 4-13 ms), before the breakaway is
-        // significant, and a steep breakaway is the better mark.
-        breakaway_add(s.breakaway, in.t_s, in.turbine_radps - d.ratio_1 * in.output_radps, p.breakaway);
-        if (s.breakaway.t34_s >= 0 && s.breakaway.slope_radps2 >= p.breakaway.steep_radps2)
+        if (s.breakaway.t34_s >= 0 && (s.breakaway_decides_t34 || s.breakaway.slope_radps2 >= p.breakaway.steep_radps2))
           s.detector.t34_s = std::max(s.detector.t23_s, s.breakaway.t34_s);
       }
       const double tt = std::max(0.0, s.turbine_torque_ref_nm);

@@ -184,29 +184,30 @@ void PlantSim::step() {
       shift_.start_s = t_;
     }
   } else {
+    // A mode switch at t, from an event or the tick's-end check: counted, and the
+    // off-going clutch's first breakaway recorded as the shift's truth.
+    auto switched = [&](const Modes& before_modes, double t) {
+      if (!(modes_ == before_modes)) ++mode_switches_;
+      if (before_modes.ofg == FrictionMode::kLocked && modes_.ofg == FrictionMode::kSlip && shift_.ofg_release_s < 0)
+        shift_.ofg_release_s = t;
+    };
     integ_->advance(t1, [&](double t, double* y, const int* roots) {
       State xs;
       std::copy(y, y + ix::kSize, xs.begin());
       const Modes before_modes = modes_;
       const EventResult ev = apply_events(xs, modes_, inputs_at(t), p_, roots);
-      if (!(modes_ == before_modes)) ++mode_switches_;
+      switched(before_modes, t);
       if (ev.onc_reached_xfree && shift_.t23_s < 0) shift_.t23_s = t;
       if (ev.onc_reached_plates && shift_.t34_s < 0) shift_.t34_s = t;
-      if (before_modes.ofg == FrictionMode::kLocked && modes_.ofg == FrictionMode::kSlip && shift_.ofg_release_s < 0)
-        shift_.ofg_release_s = t;
       if (ev.onc_locked_up && shift_.lockup_s < 0) shift_.lockup_s = t;
       std::copy(xs.begin(), xs.end(), y);
     });
     t_ = t1;
     std::copy(integ_->y(), integ_->y() + ix::kSize, x_.begin());
-    {
-      const Modes before_modes = modes_;
-      if (release_overloaded_locks(x_, modes_, inputs_at(t_), p_)) {
-        ++mode_switches_;
-        if (before_modes.ofg == FrictionMode::kLocked && modes_.ofg == FrictionMode::kSlip && shift_.ofg_release_s < 0)
-          shift_.ofg_release_s = t_;
-        integ_->reinit(t_, x_.data());
-      }
+    const Modes before_check = modes_;
+    if (release_overloaded_locks(x_, modes_, inputs_at(t_), p_)) {
+      switched(before_check, t_);
+      integ_->reinit(t_, x_.data());
     }
     const bool timed_out = phase_ == SequencePhase::kDriving && t_ - phase_start_s_ > p_.sequence.shift_timeout_s;
     if (phase_ == SequencePhase::kDriving && (modes_.onc == FrictionMode::kLocked || timed_out)) {
