@@ -390,13 +390,15 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
 
 def oil_line(results: list[dict]) -> str:
     """The plants' oil temperature through the runs (campaign_run's plant_oil_temperatures_c:
-    one value held, or each shift's in turn)."""
+    one value held, or each shift's in turn), and the pedal they ran at (plant_pedal)."""
     schedules = {tuple(r["plant_oil_temperatures_c"]) for r in results if r.get("plant_oil_temperatures_c")}
     if not schedules:
         return "Plant oil: not recorded by these runs."
     def one(t):
         return f"{t[0]:g} degC throughout" if len(t) == 1 else " / ".join(f"{v:g}" for v in t) + " degC, a shift each in turn"
-    return "Plant oil: " + "; ".join(one(t) for t in sorted(schedules)) + "."
+    pedals = sorted({r["plant_pedal"] for r in results if r.get("plant_pedal") is not None})
+    pedal = (" Pedal: " + ", ".join(f"{100 * v:g} %" for v in pedals) + ".") if pedals else ""
+    return "Plant oil: " + "; ".join(one(t) for t in sorted(schedules)) + "." + pedal
 
 
 def verdict_cell(x: dict | None, scale: float, spec: str) -> str:

@@ -246,6 +246,19 @@ def test_the_oil_line_names_each_schedule():
     line = h.oil_line([{"plant_oil_temperatures_c": [80.0, 95.0, 110.0]}, {"plant_oil_temperatures_c": [80.0]}])
     assert line == "Plant oil: 80 degC throughout; 80 / 95 / 110 degC, a shift each in turn."
     assert h.oil_line([{}]) == "Plant oil: not recorded by these runs."
+    pedals = [{"plant_oil_temperatures_c": [80.0], "plant_pedal": 0.4}, {"plant_oil_temperatures_c": [80.0], "plant_pedal": 0.2}]
+    assert h.oil_line(pedals) == "Plant oil: 80 degC throughout. Pedal: 20 %, 40 %."
+
+
+def test_campaign_run_holds_the_pedal_it_is_given():
+    r = run_one("--pedal", "40")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["plant_pedal"] == 0.4 and out["shifts"][0]["torque_phase_to_plates"] is True
+    d = json.loads(run_one().stdout)
+    assert d["plant_pedal"] == 0.25 and d["shifts"][0]["torque_phase_to_plates"] is False  # the plant config's
+    bad = run_one("--pedal", "0")
+    assert bad.returncode != 0 and "--pedal" in bad.stderr
 
 
 def test_learned_against_the_baseline_is_also_compared_in_the_same_oil():

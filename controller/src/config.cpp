@@ -58,7 +58,10 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "inertia_phase", Dim::kTime, &p.loops.inertia_phase_s},
       {"loops", "speed_change", Dim::kTime, &p.loops.speed_change_s},  // 0: inertia_phase
       {"loops", "speed_change_slip", Dim::kAngularSpeed, &p.loops.speed_change_slip_radps},
-      {"loops", "ofg_margin", Dim::kDimensionless, &p.loops.ofg_margin},  // capacity over the torque still carried
+      {"loops", "ofg_margin", Dim::kDimensionless, &p.loops.ofg_margin},
+      {"loops", "torque_phase_to_plates", Dim::kTorque, &p.loops.torque_phase_to_plates_nm},
+      {"loops", "live_turbine_torque_tau", Dim::kTime, &p.loops.live_turbine_torque_tau_s},
+      {"loops", "ofg_overpower", Dim::kDimensionless, &p.loops.ofg_overpower},  // capacity over the torque still carried
       {"loops", "ofg_floor", Dim::kTorque, &p.loops.ofg_floor_nm},
       {"loops", "region3_drive", Dim::kPressure, &p.loops.region3_drive_pa},
       {"loops", "region3_drive_step_down", Dim::kPressure, &p.loops.region3_drive_step_down_pa},
@@ -68,6 +71,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "region3_drive_after_release", Dim::kTime, &p.loops.region3_drive_after_release_s},
       {"loops", "lock_pressure", Dim::kPressure, &p.loops.lock_pa},
       {"detector", "lag", Dim::kTime, &p.detector.lag_s, true},
+      {"detector", "torque_phase_lag", Dim::kTime, &p.detector.torque_phase_lag_s, true},
       {"detector", "breakaway_steep", Dim::kSiOnly, &p.breakaway.steep_radps2},  // rad/s^2; 0: off
       {"detector", "t23_lag", Dim::kTime, &p.detector.t23_lag_s},
       {"detector", "onset_lag", Dim::kTime, &p.onset.lag_s, true},

@@ -148,15 +148,21 @@ void detector_add(DetectorState& s, double t, double torque, double ceiling_nm, 
   double mean = 0;
   for (double v : s.window) mean += v;
   mean /= static_cast<double>(s.window.size());
-  if (s.t34_s < 0 && mean > ceiling_nm + p.ceiling_margin_nm) {
-    const size_t from = n > static_cast<size_t>(p.crossing_fit) ? n - static_cast<size_t>(p.crossing_fit) : 0;
-    std::vector<double> tared(s.torque_nm.begin() + static_cast<std::ptrdiff_t>(from), s.torque_nm.end());
-    for (double& v : tared) v -= s.offset_nm;
-    std::vector<double> ts(s.t_s.begin() + static_cast<std::ptrdiff_t>(from), s.t_s.end());
-    double slope = 0, icept = 0, t_cross = t;
-    if (fit_line(ts, tared, 0, ts.size(), slope, icept) && slope > 0) t_cross = std::clamp((ceiling_nm - icept) / slope, ts.front(), t);
-    s.t34_s = std::max(s.t23_s, t_cross - p.lag_s);
-  }
+  if (s.t34_s < 0 && mean > ceiling_nm + p.ceiling_margin_nm)
+    s.t34_s = std::max(s.t23_s, ceiling_crossing_s(s, ceiling_nm, t, p) - p.lag_s);
+}
+
+double ceiling_crossing_s(const DetectorState& s, double ceiling_nm, double now_s, const DetectorParams& p) {
+  const size_t n = s.t_s.size();
+  if (n == 0) return now_s;
+  const size_t from = n > static_cast<size_t>(p.crossing_fit) ? n - static_cast<size_t>(p.crossing_fit) : 0;
+  std::vector<double> tared(s.torque_nm.begin() + static_cast<std::ptrdiff_t>(from), s.torque_nm.end());
+  for (double& v : tared) v -= s.offset_nm;
+  std::vector<double> ts(s.t_s.begin() + static_cast<std::ptrdiff_t>(from), s.t_s.end());
+  double slope = 0, icept = 0;
+  if (fit_line(ts, tared, 0, ts.size(), slope, icept) && slope > 0)
+    return std::clamp((ceiling_nm - icept) / slope, ts.front(), std::max(ts.front(), now_s));
+  return now_s;
 }
 
 void breakaway_add(BreakawayState& s, double t, double ofg_slip_radps, const BreakawayParams& p) {

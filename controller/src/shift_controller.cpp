@@ -304,7 +304,14 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     }
     // The zero-torque twin's model also needs the on-coming clutch on the torque phase's law
     // (the onset's calibrated shape is its torque rise under that law).
-    const bool onc_law = first_gear || torque_law_holds(s, p, in.t_s);
+    // In a torque phase run on to the plates the law holds past the point where Region 3's
+    // ceiling bends the rise, and the calibrated shape with it: there the refinement's
+    // samples end where they would in a phase on its clock (traced at 40 % pedal: refined
+    // t23 17-25 ms late). An onset not yet declared is still looked for (the phase waits
+    // for it).
+    const bool past_shape = s.current.torque_phase_to_plates && s.detector.t23_s >= 0 &&
+                            in.t_s - s.t_torque_start_s >= p.loops.torque_law_min_s;
+    const bool onc_law = (first_gear || torque_law_holds(s, p, in.t_s)) && !past_shape;
     if (shifting(s.phase) && s.zero_torque.initialised && (s.detector.t23_s < 0 || onset_glr_refining(s.onset, p.onset))) {
       if (model_holds && onc_law) {
         s.zero_torque = driveline_observer_step(s.zero_torque, oi, true, dt, p.driveline, p.observer);
@@ -322,6 +329,8 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     const double tt = turbine_torque_nm(p.driveline, in.engine_radps, in.turbine_radps);
     if (s.turbine_torque_est_nm == 0) s.turbine_torque_est_nm = tt;
     if (!shifting(s.phase)) s.turbine_torque_est_nm += dt / p.turbine_torque_tau_s * (tt - s.turbine_torque_est_nm);
+    if (!shifting(s.phase)) s.turbine_torque_live_nm = s.turbine_torque_est_nm;
+    else s.turbine_torque_live_nm += std::min(1.0, dt / std::max(dt, p.loops.live_turbine_torque_tau_s)) * (tt - s.turbine_torque_live_nm);
   }
   const double onc_slip_radps = in.turbine_radps - p.driveline.ratio_2 * in.output_radps;
   if (s.phase >= Phase::kInertia && s.phase != Phase::kAborted) {
@@ -419,6 +428,9 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.phase = Phase::kTorque;
         s.phase_start_s = in.t_s;
         s.t_torque_start_s = in.t_s;
+        s.current.torque_phase_to_plates =
+            p.loops.torque_phase_to_plates_nm > 0 &&
+            s.turbine_torque_ref_nm > region3_ceiling_nm(p, onc_slip_radps) + p.loops.torque_phase_to_plates_nm;
       }
       break;
     }
@@ -432,7 +444,14 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       // Not before the on-coming clutch is seen to carry torque: where the model's t23 came
       // early (the torque phase began on it), releasing the off-going clutch on time alone
       // would leave the engine with neither (flare); max_shift_s bounds the wait.
-      if (s.detector.t23_s >= 0 && (frac >= 1.0 || s.onc_torque_est_nm >= 0.95 * tt)) {
+      const bool to_plates = s.current.torque_phase_to_plates;
+      const double ceiling_nm = region3_ceiling_nm(p, onc_slip_radps);
+      const bool past_ceiling = to_plates && s.onc_torque_est_nm >= (1.0 + p.breakaway.ceiling_margin) * ceiling_nm;
+      if (s.detector.t23_s >= 0 && ((frac >= 1.0 && !to_plates) || past_ceiling || s.onc_torque_est_nm >= 0.95 * tt)) {
+        if (to_plates && s.detector.t34_s < 0) {
+          DetectorParams dp = detector_params(s, p);
+          s.detector.t34_s = std::max(s.detector.t23_s, ceiling_crossing_s(s.detector, ceiling_nm, in.t_s, dp) - dp.torque_phase_lag_s);
+        }
         s.phase = Phase::kInertia;
         s.phase_start_s = in.t_s;
         s.t_inertia_start_s = in.t_s;
@@ -449,8 +468,8 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         // Above what the on-coming clutch can carry before the plates, the off-going one
         // must hold until t34: its breakaway then marks t34.
         s.breakaway = BreakawayState{};
-        s.breakaway_decides_t34 =
-            p.t34_from_breakaway && tt_now >= (1.0 + p.breakaway.ceiling_margin) * region3_ceiling_nm(p, onc_slip_radps);
+        s.breakaway_decides_t34 = p.t34_from_breakaway && !to_plates &&
+                                  tt_now >= (1.0 + p.breakaway.ceiling_margin) * ceiling_nm;
       }
       break;
     }
@@ -464,7 +483,8 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       // clutch held to the plates the torque estimate crosses the ceiling only after them
       // (traced: 4-13 ms), before the breakaway is significant, and the breakaway is the
       // better mark.
-      const bool watch_breakaway = !s.breakaway_decides_t34 && p.t34_from_breakaway && p.breakaway.steep_radps2 > 0;
+      const bool watch_breakaway = !s.breakaway_decides_t34 && !s.current.torque_phase_to_plates &&
+                                   p.t34_from_breakaway && p.breakaway.steep_radps2 > 0;
       if ((s.breakaway_decides_t34 && s.detector.t34_s < 0) || (watch_breakaway && s.breakaway.t34_s < 0)) {
         breakaway_add(s.breakaway, in.t_s, in.turbine_radps - d.ratio_1 * in.output_radps, p.breakaway);
         if (s.breakaway.t34_s >= 0 && (s.breakaway_decides_t34 || s.breakaway.slope_radps2 >= p.breakaway.steep_radps2))
@@ -497,7 +517,15 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         }
         const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
         const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / change_s;  // rad/s^2
-        const double ff = p.onc_map.pressure_for(tt + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
+        double tt_ff = tt;
+        if (s.current.torque_phase_to_plates) {
+          // The turbine torque as it is now, and the off-going clutch's capacity still to be
+          // overcome: its command at the hand-over, venting (ClosedLoopParams::ofg_overpower).
+          const double ofg_capacity_nm = s.ofg_at_handover_nm * p.loops.ofg_margin *
+                                         std::exp(-(in.t_s - s.t_inertia_start_s) / p.ofg_vent_tau_s);
+          tt_ff = std::max(tt, s.turbine_torque_live_nm) + p.loops.ofg_overpower * ofg_capacity_nm;
+        }
+        const double ff = p.onc_map.pressure_for(tt_ff + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
         const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);
         s.onc_cmd_pa = std::clamp(std::max(ff + fb, region3_drive_floor_pa(s, p, onc_slip_radps)), 0.0, p.line_pa);
       }

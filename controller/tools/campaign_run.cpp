@@ -115,6 +115,9 @@ int main(int argc, char** argv) {
                  "the plant's oil temperature of each shift in turn, degC (its sequence.oil_temperatures)")
       ->delimiter(',')
       ->check(CLI::Range(-39.0, 159.0));
+  double pedal_pct = 0;
+  app.add_option("--pedal", pedal_pct, "the driver's pedal through the run, % (overrides the plant's sequence.pedal)")
+      ->check(CLI::Range(1.0, 100.0));
   CLI11_PARSE(app, argc, argv);
 
   harness::ClosedLoopConfig cfg;
@@ -142,6 +145,7 @@ int main(int argc, char** argv) {
   }
   cfg.plant.sequence.repetitions = shifts;
   if (app.count("--oil-temps")) cfg.plant.sequence.oil_temperatures_c = oil_temps_c;
+  if (app.count("--pedal")) cfg.plant.sequence.pedal = pedal_pct / 100.0;
   if (app.count("--boost-end-x")) cfg.controller.shaper.boost_end_x_fraction = boost_end_x;
   if (app.count("--t23-lag")) cfg.controller.detector.t23_lag_s = t23_lag;
   if (app.count("--torque-phase")) cfg.controller.loops.torque_phase_s = torque_phase;
@@ -222,6 +226,7 @@ int main(int argc, char** argv) {
   // The plant's effective F0 in the low-order model's convention: the force the return
   // spring needs at the plates is what (2.14) calls F0.
   out["plant_f0_n"] = onc.f0_n;
+  out["plant_pedal"] = cfg.plant.sequence.pedal;  // 0..1
   out["plant_oil_temperatures_c"] = cfg.plant.sequence.oil_temperatures_c.empty()
                                         ? std::vector<double>{cfg.plant.oil.temperature_c}
                                         : cfg.plant.sequence.oil_temperatures_c;
@@ -255,6 +260,7 @@ int main(int argc, char** argv) {
     // plant's truth): a tie-up where positive, the time t34 is read late by where the
     // breakaway decides it (shift_controller.cpp).
     j["tie_up_s"] = num(s.truth.ofg_release_s >= 0 && s.truth.t34_s >= 0 ? s.truth.ofg_release_s - s.truth.t34_s : nan);
+    j["torque_phase_to_plates"] = m.torque_phase_to_plates;
     j["stroke_pressure_pa"] = m.stroke_pressure_pa;
     j["boost_time_s"] = m.boost_time_s;
     j["fill_overdue"] = m.fill_overdue;

@@ -1020,3 +1020,77 @@ TEST(ClosedLoop, ALockedClutchNeverCarriesMoreThanItsStaticCapacity) {
   EXPECT_LT(worst_excess_nm, 0.5);
   EXPECT_LT(worst_dip_nm, 60.0);
 }
+
+// Above what the on-coming clutch can carry in Region 3 the torque phase runs on to the
+// plates (loops.torque_phase_to_plates). At 40 % pedal the turbine torque (~84 N m) is
+// twice Region 3's ceiling: a phase ended on its 40 ms clock released the off-going clutch
+// with the piston still ~35 ms from the plates, and the engine flared for that long. Run
+// on to the plates, with its inertia phase pushing against the off-going clutch's vent,
+// the shift neither flares nor ties up for long, and its t34 is read at the crossing.
+TEST(ClosedLoop, AHighPedalTorquePhaseRunsToThePlatesWithoutAFlare) {
+  struct Figures {
+    double flare_radps, dip_nm, peak_nm, t34_p90_ms;
+    int to_plates;
+  };
+  auto run = [](double to_plates_nm) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.pedal = 0.40;
+    cfg.plant.sequence.repetitions = 12;
+    cfg.controller.loops.torque_phase_to_plates_nm = to_plates_nm;
+    cfg.after_shift = learning_from(cfg);
+    const auto r = harness::run_closed_loop(cfg);
+    EXPECT_EQ(r.shifts.size(), 12u);
+    std::vector<double> flare, dip, peak, t34;
+    int to_plates = 0;
+    for (const auto& s : r.shifts) {
+      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+      if (s.summary.index < 2) continue;  // the first fills
+      flare.push_back(s.summary.turbine_flare_radps);
+      dip.push_back(s.truth_quality.torque_dip_nm);
+      peak.push_back(s.truth_quality.torque_peak_nm);
+      t34.push_back(std::abs(s.det_err_t34_s) * 1e3);
+      to_plates += s.summary.torque_phase_to_plates;
+    }
+    return Figures{quantile(flare, 0.5), quantile(dip, 0.5), quantile(peak, 0.5), quantile(t34, 0.9), to_plates};
+  };
+  const Figures on = run(controller::ClosedLoopParams{}.torque_phase_to_plates_nm), off = run(0);
+  for (const auto& [name, f] : {std::pair{"to the plates", on}, std::pair{"on its clock", off}})
+    std::printf("40 %% pedal, torque phase %-13s: %2d of 10 run on, flare %.1f rad/s, dip %.1f N m, peak %.1f N m, "
+                "|t34 - truth| p90 %.1f ms\n", name, f.to_plates, f.flare_radps, f.dip_nm, f.peak_nm, f.t34_p90_ms);
+  EXPECT_EQ(on.to_plates, 10);
+  EXPECT_EQ(off.to_plates, 0);
+  EXPECT_GT(off.flare_radps, 15.0);  // the flare this is about
+  EXPECT_LT(on.flare_radps, 8.0);
+  EXPECT_LT(on.dip_nm, off.dip_nm - 20.0);
+  EXPECT_LT(on.peak_nm, off.peak_nm + 10.0);
+  EXPECT_LT(on.t34_p90_ms, 8.0);
+  EXPECT_GT(off.t34_p90_ms, 10.0);  // read at the early breakaway
+}
+
+// Below Region 3's ceiling's margin (20 % pedal: ~33 N m against ~40) the ceiling crossing
+// read t34 35-52 ms late; a steep breakaway of the off-going clutch (detector.
+// breakaway_steep) still marks the plates there.
+TEST(ClosedLoop, ASteepBreakawayReadsT34BelowTheCeilingsMargin) {
+  auto p95_ms = [](double steep_radps2) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.pedal = 0.20;
+    cfg.plant.sequence.repetitions = 10;
+    cfg.controller.breakaway.steep_radps2 = steep_radps2;
+    cfg.controller.shaper.learn_p_s = false;  // the calibrated controller: the read alone
+    const auto r = harness::run_closed_loop(cfg);
+    EXPECT_EQ(r.shifts.size(), 10u);
+    std::vector<double> err;
+    for (const auto& s : r.shifts) {
+      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+      if (s.summary.t34_s >= 0 && s.truth.t34_s >= 0) err.push_back(std::abs(s.det_err_t34_s) * 1e3);
+    }
+    EXPECT_EQ(err.size(), 10u);
+    return quantile(err, 0.95);
+  };
+  const double steep = p95_ms(controller::BreakawayParams{}.steep_radps2), crossing = p95_ms(0);
+  std::printf("20 %% pedal: |t34 - truth| p95 %.1f ms by the steep breakaway, %.1f by the ceiling crossing\n", steep,
+              crossing);
+  EXPECT_GT(controller::BreakawayParams{}.steep_radps2, 0.0);
+  EXPECT_LT(steep, 4.0);  // two control periods
+  EXPECT_GT(crossing, 20.0);
+}

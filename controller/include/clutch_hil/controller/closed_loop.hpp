@@ -127,6 +127,34 @@ struct ClosedLoopParams {
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;
   double ofg_margin = 1.15;        // OFG capacity over the torque it must still carry
   double ofg_floor_nm = 5;
+  // The torque phase run on to the plates where the turbine torque is well above what the
+  // on-coming clutch can carry in Region 3 (beyond the thesis, whose 25 % pedal shifts carry
+  // ~46 N m against a ceiling of ~40): where the frozen turbine torque exceeds the ceiling
+  // by more than this (N m; 0: never), the phase does not end on its clock but once the
+  // on-coming clutch is seen past the ceiling (by the breakaway's margin) or carrying 95 %
+  // of the turbine torque, the off-going clutch carrying the rest on the phase's law until
+  // then. Why: at 40 % pedal (~84 N m against ~40) the phase's 40 ms ramp ends with the
+  // piston still in Region 3, the off-going clutch was released on the clock and the engine
+  // flared for the ~35 ms to the plates (27 rad/s, traced; the baseline 24). Such a shift's
+  // t34 is the crossing itself (the off-going clutch, held to the plates, lets go only when
+  // the inertia phase's push overcomes its vent's residual, ~30 ms later), read at the
+  // phase's end on the torque phase's samples (DetectorParams::torque_phase_lag_s), and its
+  // inertia phase's feed-forward takes the converter's turbine torque as it is then (low-
+  // passed over live_turbine_torque_tau_s): it has risen from the frozen value by 15-25 N m
+  // as the engine answered the load, and the frozen value left the push too weak to break
+  // the off-going clutch loose. That push also carries ofg_overpower times the off-going
+  // clutch's capacity as commanded at the hand-over, venting with ofg_vent_tau_s: held to
+  // the plates, the clutch still has ~55 N m there at 40 % pedal and vents to its slow
+  // stage's ~25 in ~15 ms, and without it the two clutches held each other ~35 ms (the
+  // dip 117 N m, the peak 157). 2 is the calibration (traced, five plants x 3 runs at 30,
+  // 35, 40 and 60 % pedal: 1 left a 22-27 ms tie-up, 3 overshot at 60 %, peak 334 N m).
+  // Below the threshold the off-going clutch's slow vent covers the excess and the phase
+  // ends on its clock: at 30 % pedal (~13 N m over) the flare is 8 rad/s and the dip 52 N m
+  // with it released on the clock, against 4 and 77 run on to the plates. So the
+  // threshold: 25 % pedal shifts (~3 N m over) and 30 % ones stay as they were.
+  double torque_phase_to_plates_nm = 15;
+  double live_turbine_torque_tau_s = 0.020;
+  double ofg_overpower = 2.0;
   // Region-3 drive (adaptive strategy, beyond the thesis): from the declared contact until
   // the model's t34 (or the detected one), the on-coming command is at least the Region-4
   // pressure of Region 3's ceiling torque (the chamber's pressure with the piston at the

@@ -91,6 +91,12 @@ struct DetectorParams {
   int average = 5;             // t34: samples averaged before comparing with the ceiling
   double ceiling_margin_nm = 3.0;  // t34: the average must pass the ceiling by this much
   int crossing_fit = 12;       // t34: samples of the line through the crossing
+  // t34 read on the torque phase's own samples (a torque phase run on to the plates,
+  // ClosedLoopParams::torque_phase_to_plates_nm): the driveline observer's lag alone, no
+  // off-going residual in the estimate. Calibrated on the rig: the 40 % pedal campaign's
+  // median read 2.2-2.7 ms late on six of nine plants with 3 ms (x_free -10 % and K_is -10 %
+  // 4.4-4.9: their true ceiling is below the calibrated one, crossed later).
+  double torque_phase_lag_s = 0.0055;
 };
 
 // t34 by the off-going clutch's breakaway. In Region 3 the on-coming clutch can carry at
@@ -115,8 +121,14 @@ struct BreakawayParams {
   // decides). A clutch let go at the plates releases the turbine against the on-coming
   // clutch's jump to Region 4 (~1000 rad/s^2 in the slip's first ~8 ms); one the on-coming
   // clutch takes over in Region 3 lets go at the small excess of its capacity over the
-  // turbine torque, and slowly.
-  double steep_radps2 = 0.0;
+  // turbine torque, and slowly. Campaigns across pedals (controller/README.md, session 18):
+  // at 20 % pedal the ceiling crossing read t34 49-58 ms late (p95) and 3 of 225 runs
+  // converged against the truth; with 500 rad/s^2, p95 1.1-1.5 ms and 222. At 25 % it
+  // decides the 2-3 % of shifts whose estimate fell short of the margin, at no cost seen
+  // (session 17). At 15 % seven plants are read within 11 ms (p95), but on K_is +10 % and
+  // x_free +10 %, whose higher Region-3 ceilings let the on-coming clutch take over long
+  // before the plates, there is no breakaway at them to read (p95 ~41 ms).
+  double steep_radps2 = 500.0;
 };
 struct BreakawayState {
   std::vector<double> t_s, slip_radps;  // -(w_t - r1 w_o) since the inertia phase began
@@ -143,6 +155,9 @@ struct HingeFit {
 HingeFit fit_hinge(const std::vector<double>& t, const std::vector<double>& y);
 
 void detector_reset(DetectorState& s);
+// Where the line through the last crossing_fit samples (tare removed) crosses `ceiling_nm`,
+// clamped to those samples' span; now_s where the line does not rise.
+double ceiling_crossing_s(const DetectorState& s, double ceiling_nm, double now_s, const DetectorParams& p);
 // Adds one sample (torque without tare); `ceiling_nm` is the Region-3 ceiling at the
 // current slip. Sets t23_s / t34_s once each is detected (times lag-compensated).
 void detector_add(DetectorState& s, double t_s, double torque_nm, double ceiling_nm, const DetectorParams& p);

@@ -94,6 +94,8 @@ struct ShiftSummary {
   // The Region-3 drive's floor was on in this shift (closed_loop.hpp), at this margin.
   bool region3_driven = false;
   double region3_drive_margin_pa = 0;
+  // The torque phase ran on to the plates (ClosedLoopParams::torque_phase_to_plates_nm).
+  bool torque_phase_to_plates = false;
   // F0 from this shift's inertia phase (f0_identification.hpp); not ok when it could not be
   // had (aborted, no t34 detected, too short a window).
   F0Fit f0_fit;
@@ -132,6 +134,7 @@ struct ControllerState {
                                          // the detector's hinge offset
   double turbine_torque_est_nm = 0;      // low-passed map value (tracks while idle)
   double turbine_torque_ref_nm = 0;      // frozen at the start of the shift
+  double turbine_torque_live_nm = 0;     // low-passed map value through the shift (live_turbine_torque_tau_s)
   double pre_shift_torque_nm = 0;
   double t_inertia_start_s = -1;
   double t_speed_change_s = -1;         // the speed change's start (ClosedLoopParams::speed_change_reaim)
