@@ -235,11 +235,12 @@ int main(int argc, char** argv) {
           }
         }
         fmt::print("shift {:3d}: {} t23 model {:+.3f} / detected {:+.3f} s, t34 model {:+.3f} / detected {:+.3f} s, "
-                   "shift {:.3f} s, P_s {:.1f} kPa{}, Region-3 drive {}, K1 {:.3g}, K2 {:.3g}, F0 {:.0f} N, dip {:.0f} N m, "
+                   "shift {:.3f} s, P_s {:.1f} kPa{}, Region-3 drive {}{}, K1 {:.3g}, K2 {:.3g}, F0 {:.0f} N, dip {:.0f} N m, "
                    "peak {:.0f} N m, flare {:.1f} rad/s{}\n",
                    m.index, m.aborted ? "ABORTED" : "ok", m.t23_hat_s, m.t23_s, m.t34_hat_s, m.t34_s, m.shift_time_s,
                    state.theta1.p_s_pa / 1e3, m.fill_overdue ? " (fill overdue: approach)" : "",
                    m.region3_driven ? fmt::format("{:.0f} kPa", m.region3_drive_margin_pa / 1e3) : std::string("off"),
+                   m.torque_phase_to_plates ? ", torque phase to the plates" : "",
                    params.model.k1_fill, params.model.k2_fill, params.model.f0_n,
                    m.torque_dip_nm, m.torque_peak_nm, m.turbine_flare_radps, m.aborted ? " (" + m.abort_reason + ")" : "");
         std::fflush(stdout);
@@ -255,6 +256,7 @@ int main(int argc, char** argv) {
           sm.stroke_pressure_pa = m.stroke_pressure_pa;
           sm.fill_overdue = m.fill_overdue;
           sm.region3_drive_pa = m.region3_driven ? m.region3_drive_margin_pa : 0;
+          sm.torque_phase_to_plates = m.torque_phase_to_plates;
           sm.shift_time_s = m.shift_time_s;
           sm.fill_delay_s = m.fill_delay_s;
           sm.torque_dip_nm = m.torque_dip_nm;
