@@ -93,10 +93,13 @@ struct DetectorParams {
   int crossing_fit = 12;       // t34: samples of the line through the crossing
   // t34 read on the torque phase's own samples (a torque phase run on to the plates,
   // ClosedLoopParams::torque_phase_to_plates_nm): the driveline observer's lag alone, no
-  // off-going residual in the estimate. Calibrated on the rig: the 40 % pedal campaign's
-  // median read 2.2-2.7 ms late on six of nine plants with 3 ms (x_free -10 % and K_is -10 %
-  // 4.4-4.9: their true ceiling is below the calibrated one, crossed later).
-  double torque_phase_lag_s = 0.0055;
+  // off-going residual in the estimate. Calibrated on the rig (40 % pedal campaigns, 9 x 25
+  // runs): with 3 ms the plants' median reads are +0.9..+4.9 ms (signed), but -2.2 and -4.3
+  // on K_is +10 % and x_free +10 %, whose true ceilings are above the calibrated one (and
+  // crossed later); 5.5 ms centred the nominal plant (-0.6) but moved those two further
+  // (pooled |error| p95 8.9 against 7.2 ms, 207 against 214 runs converged). The plants'
+  // spread is the calibrated ceiling's, not the lag's.
+  double torque_phase_lag_s = 0.003;
 };
 
 // t34 by the off-going clutch's breakaway. In Region 3 the on-coming clutch can carry at
