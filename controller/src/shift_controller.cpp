@@ -443,7 +443,9 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       s.ofg_cmd_pa = std::min(p.line_pa, p.ofg_map.pressure_for(still, 0.0));
       // Not before the on-coming clutch is seen to carry torque: where the model's t23 came
       // early (the torque phase began on it), releasing the off-going clutch on time alone
-      // would leave the engine with neither (flare); max_shift_s bounds the wait.
+      // would leave the engine with neither (flare); max_shift_s bounds the wait. A phase run
+      // on to the plates (ClosedLoopParams::torque_phase_to_plates_nm) ends past the ceiling
+      // instead of on its clock, and that crossing is its t34, read now.
       const bool to_plates = s.current.torque_phase_to_plates;
       const double ceiling_nm = region3_ceiling_nm(p, onc_slip_radps);
       const bool past_ceiling = to_plates && s.onc_torque_est_nm >= (1.0 + p.breakaway.ceiling_margin) * ceiling_nm;
