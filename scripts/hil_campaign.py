@@ -2,7 +2,7 @@
 """The robustness campaign of thesis section 3.3.3, run in lockstep in parallel.
 
     scripts/hil campaign [--manifest FILE] [--plants P1.toml,P2.toml] [--grid 5]
-                         [--shifts 30] [--jobs N] [--out DIR] [--build-dir DIR]
+                         [--pedals 20,25,40] [--shifts 30] [--jobs N] [--out DIR] [--build-dir DIR]
                          [-- CAMPAIGN_RUN_ARGS...]
     scripts/hil campaign --report-from DIR [DIR ...] [--out DIR]
 
@@ -12,7 +12,9 @@ from the calibration, F0 nominal). The default manifest is the thesis's: a 5 x 5
 of K1, K2 (log-spaced over 0.5x..2x, inside the adapter's physical bounds) on 9 plants
 (nominal, +-10 % of x_max, x_free, K, K_is), plus three calibrated-baseline runs per
 plant (noise seeds 1-3) for the shift-quality comparison. A manifest file holds one run per line, as JSON
-({"plant": "...", "k1": 1.0, "k2": 1.0, "f0": 1.0, "baseline": false, "seed": 1}), so
+({"plant": "...", "k1": 1.0, "k2": 1.0, "f0": 1.0, "baseline": false, "seed": 1}, and
+optionally "pedal": 40, in %; --pedals runs every line once at each pedal, and the report
+then has a row per plant and pedal, as "nominal @ 40 %"), so
 the same list can be cut into pieces and spread over many machines: every run is an
 independent job whose JSON result depends on nothing else (see README).
 
@@ -62,7 +64,7 @@ BASELINE_SEEDS = (1, 2, 3)
 # centred on multiples of it), the adapter's temperature group (adapter.hpp).
 OIL_BIN_C = 5.0
 OIL_QUALITY = ["true_torque_dip_nm", "true_clutch_energy_j", "shift_time_s"]
-KEYS = {"plant", "k1", "k2", "f0", "baseline", "seed"}
+KEYS = {"plant", "k1", "k2", "f0", "baseline", "seed", "pedal"}
 
 
 class ManifestError(Exception):
@@ -73,6 +75,14 @@ def grid(n: int) -> list[float]:
     if n == 1:
         return [1.0]
     return [round(0.5 * 4.0 ** (i / (n - 1)), 4) for i in range(n)]
+
+
+def with_pedals(runs: list[dict], pedals: list[float] | None) -> list[dict]:
+    """The runs once at each pedal (%; campaign_run --pedal), or as they are (the plant
+    configs' pedal) where none is given."""
+    if not pedals:
+        return runs
+    return [dict(r, pedal=p) for p in pedals for r in runs]
 
 
 def default_manifest(plants: list[str], n: int) -> list[dict]:
@@ -110,9 +120,12 @@ def read_manifest(path: Path) -> list[dict]:
                 raise ManifestError(f"{where}: {k} must be a number in [0.01, 100] (got {v!r})")
         if not (ROOT / r["plant"]).is_file() and not Path(r["plant"]).is_file():
             raise ManifestError(f"{where}: plant config {r['plant']!r} not found")
+        pedal = r.get("pedal")
+        if pedal is not None and (not isinstance(pedal, (int, float)) or isinstance(pedal, bool) or not 1 <= pedal <= 100):
+            raise ManifestError(f"{where}: pedal must be a number in [1, 100] % (got {pedal!r})")
         runs.append({"plant": r["plant"], "k1": float(r.get("k1", 1.0)), "k2": float(r.get("k2", 1.0)),
                      "f0": float(r.get("f0", 1.0)), "baseline": bool(r.get("baseline", False)),
-                     "seed": int(r.get("seed", 1))})
+                     "seed": int(r.get("seed", 1)), **({"pedal": float(pedal)} if pedal is not None else {})})
     if not runs:
         raise ManifestError(f"{path}: no runs")
     return runs
@@ -123,6 +136,8 @@ def run_one(tool: Path, run: dict, shifts: int, tool_args: list[str] = ()) -> di
            "--shifts", str(shifts), "--seed", str(run["seed"]), *tool_args]
     if run["baseline"]:
         cmd.append("--baseline")
+    if run.get("pedal") is not None:
+        cmd += ["--pedal", str(run["pedal"])]
     try:
         p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     except OSError as e:  # one run that cannot start is a failed run, not a failed campaign
@@ -143,6 +158,17 @@ def progress(done: int, total: int, failed: int) -> None:
 
 def plant_name(path: str) -> str:
     return Path(path).stem
+
+
+def group_name(r: dict) -> str:
+    """A run's row in the report: its plant, and its pedal where the manifest gave one (runs
+    at different pedals are different shifts, not more samples of one)."""
+    pedal = (r.get("run") or {}).get("pedal")
+    return plant_name(r["plant"]) + (f" @ {pedal:g} %" if pedal is not None else "")
+
+
+def is_nominal(name: str) -> bool:
+    return name.split(" @ ")[0] == "nominal"
 
 
 def median(v):
@@ -176,7 +202,7 @@ def summarise(results: list[dict]) -> dict:
     for r in results:
         if "error" in r:
             continue
-        name = plant_name(r["plant"])
+        name = group_name(r)
         p = plants.setdefault(name, {"adaptive": [], "baseline": []})
         p["baseline" if r["strategy"] == "baseline" else "adaptive"].append(r)
     summary = {}
@@ -429,8 +455,8 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float | None,
              "the combination the two times determine.", "",
              "| plant | runs | converged | % | vs truth | shifts (median / max) | F0 error median | K1 spread | K2 spread | flow spread |",
              "|---|---|---|---|---|---|---|---|---|---|"]
-    nom = [p for n, p in summary.items() if n == "nominal"]
-    off = [p for n, p in summary.items() if n != "nominal"]
+    nom = [p for n, p in summary.items() if is_nominal(n)]
+    off = [p for n, p in summary.items() if not is_nominal(n)]
     for name, p in summary.items():
         pct = 100.0 * p["converged"] / p["runs"] if p["runs"] else 0
         lines.append(f"| {name} | {p['runs']} | {p['converged']} | {pct:.0f} % | {p['converged_against_truth']} | "
@@ -593,6 +619,8 @@ def main() -> int:
     ap.add_argument("--manifest", type=Path, help="one run per line (JSON); default: the thesis's grid")
     ap.add_argument("--plants", help="comma-separated plant configs for the default grid")
     ap.add_argument("--grid", type=int, default=5, help="K1 x K2 grid size of the default manifest")
+    ap.add_argument("--pedals", help="comma-separated pedals (%%): every run of the manifest once at each, "
+                                     "reported per plant and pedal (default: the plant configs' pedal)")
     ap.add_argument("--shifts", type=int, default=30)
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", type=Path)
@@ -626,6 +654,17 @@ def main() -> int:
                 if not (ROOT / p).is_file() and not Path(p).is_file():
                     raise ManifestError(f"plant config {p!r} not found")
             runs = default_manifest(plants, a.grid)
+        pedals = None
+        if a.pedals:
+            try:
+                pedals = [float(v) for v in a.pedals.split(",")]
+            except ValueError:
+                raise ManifestError(f"--pedals {a.pedals!r}: not a comma-separated list of numbers") from None
+            if not all(1 <= v <= 100 for v in pedals):
+                raise ManifestError(f"--pedals {a.pedals!r}: each must be in [1, 100] %")
+        if pedals and "--pedal" in a.tool_args:
+            raise ManifestError("--pedals and campaign_run's --pedal (after --) both set the pedal: give one")
+        runs = with_pedals(runs, pedals)
     except (ManifestError, OSError) as e:
         print(f"hil campaign: {e}", file=sys.stderr)
         return 2

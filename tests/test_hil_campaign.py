@@ -75,7 +75,36 @@ def test_bad_manifest_is_refused_with_line_and_key(tmp_path):
     assert p.returncode == 2 and "no/such.toml" in p.stderr and "not found" in p.stderr
     p = campaign(tmp_path, ['{"plant": "plant_rt/config/nominal.toml", "k1": -1}'])
     assert p.returncode == 2 and "k1" in p.stderr
+    p = campaign(tmp_path, ['{"plant": "plant_rt/config/nominal.toml", "pedal": 0}'])
+    assert p.returncode == 2 and "manifest.jsonl:1" in p.stderr and "pedal" in p.stderr
+    p = campaign(tmp_path, ['{"plant": "plant_rt/config/nominal.toml"}'], "--pedals", "20,x")
+    assert p.returncode == 2 and "--pedals" in p.stderr
+    p = campaign(tmp_path, ['{"plant": "plant_rt/config/nominal.toml"}'], "--pedals", "20", "--", "--pedal", "30")
+    assert p.returncode == 2 and "give one" in p.stderr
     assert not (tmp_path / "out").exists()  # nothing written for a refused manifest
+
+
+def test_a_campaign_across_pedals_reports_each_plant_at_each_pedal(tmp_path):
+    lines = ['{"plant": "plant_rt/config/nominal.toml"}', '{"plant": "plant_rt/config/nominal.toml", "baseline": true}',
+             '{"plant": "plant_rt/config/nominal.toml", "pedal": 30}']
+    p = campaign(tmp_path, lines[:2], "--pedals", "20,40")
+    assert p.returncode == 0, p.stderr
+    out = tmp_path / "out"
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s["plants"]) == {"nominal @ 20 %", "nominal @ 40 %"}
+    assert all(v["runs"] == 1 and v["quality"]["baseline"]["shift_time_s"] > 0.3 for v in s["plants"].values())
+    runs = [json.loads(r.read_text()) for r in (out / "runs").glob("*.json")]
+    assert sorted(r["plant_pedal"] for r in runs) == [0.2, 0.2, 0.4, 0.4]
+    at40 = [sh for r in runs if r["plant_pedal"] == 0.4 for sh in r["shifts"]]
+    assert all(sh["torque_phase_to_plates"] for sh in at40)  # ~84 N m: twice Region 3's ceiling
+    report = (out / "report.md").read_text()
+    assert "| nominal @ 40 % |" in report and "\nnominal: " in report and "off-nominal: " not in report  # both rows nominal
+    assert "Pedal: 20 %, 40 %." in report
+    # A manifest line's own pedal.
+    (tmp_path / "one").mkdir()
+    p = campaign(tmp_path / "one", lines[2:])
+    assert p.returncode == 0, p.stderr
+    assert set(json.loads((tmp_path / "one" / "out" / "summary.json").read_text())["plants"]) == {"nominal @ 30 %"}
 
 
 def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
