@@ -172,7 +172,8 @@ def main():
         # 'overdue': the stroke stage outwaited its bound and the approach ended the fill.
         row = (s.shift_index, "no" if s.aborted else "yes", s.e_t23_s * 1e3, s.e_t34_s * 1e3, s.k1, s.k2, s.f0_n,
                s.stroke_pressure_pa / 1e3, "overdue" if s.fill_overdue else "", s.region3_drive_pa / 1e3,
-               "plates" if s.torque_phase_to_plates else "clock", s.shift_time_s, s.torque_dip_nm, s.torque_peak_nm, s.turbine_flare_radps, s.clutch_energy_j)
+               "plates" if s.torque_phase_to_plates else "clock", s.shift_time_s, s.torque_dip_nm, s.torque_peak_nm,
+               s.turbine_flare_radps, s.clutch_energy_j)
         print(f"{row[0]:5d} {row[1]:>3} {row[2]:9.1f} {row[3]:9.1f} {row[4]:9.3g} {row[5]:9.3g} {row[6]:7.0f} {row[7]:8.1f} "
               f"{row[8]:>7} {row[9]:9.0f} {row[10]:>9} {row[11]:8.3f} {row[12]:7.1f} {row[13]:8.1f} {row[14]:6.1f} "
               f"{row[15]:6.0f}")

@@ -58,10 +58,10 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "inertia_phase", Dim::kTime, &p.loops.inertia_phase_s},
       {"loops", "speed_change", Dim::kTime, &p.loops.speed_change_s},  // 0: inertia_phase
       {"loops", "speed_change_slip", Dim::kAngularSpeed, &p.loops.speed_change_slip_radps},
-      {"loops", "ofg_margin", Dim::kDimensionless, &p.loops.ofg_margin},
+      {"loops", "ofg_margin", Dim::kDimensionless, &p.loops.ofg_margin},  // capacity over the torque still carried
       {"loops", "torque_phase_to_plates", Dim::kTorque, &p.loops.torque_phase_to_plates_nm},
       {"loops", "live_turbine_torque_tau", Dim::kTime, &p.loops.live_turbine_torque_tau_s},
-      {"loops", "ofg_overpower", Dim::kDimensionless, &p.loops.ofg_overpower},  // capacity over the torque still carried
+      {"loops", "ofg_overpower", Dim::kDimensionless, &p.loops.ofg_overpower},  // times the venting off-going capacity
       {"loops", "ofg_floor", Dim::kTorque, &p.loops.ofg_floor_nm},
       {"loops", "region3_drive", Dim::kPressure, &p.loops.region3_drive_pa},
       {"loops", "region3_drive_step_down", Dim::kPressure, &p.loops.region3_drive_step_down_pa},
