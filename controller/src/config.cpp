@@ -120,6 +120,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       bool* flag = s == "strategy" && k == "adaptive"                ? &p.shaper.adaptive
                    : s == "detector" && k == "driveline_observer"  ? &p.use_driveline_observer
                    : s == "detector" && k == "t34_from_breakaway" ? &p.t34_from_breakaway
+                   : s == "detector" && k == "breakaway_look_past" ? &p.breakaway.look_past
                    : s == "loops" && k == "speed_change_reaim"     ? &p.loops.speed_change_reaim
                    : s == "adapter" && k == "identify_f0"         ? &a.identify_f0
                    : s == "shaper" && k == "boost_cap_from_approach" ? &p.shaper.boost_cap_from_approach

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <limits>
 
+#include <Eigen/Dense>
+
 namespace clutch_hil::controller {
 
 double converter_torque_ratio(const DrivelineCalibration& c, double sr) {
@@ -125,6 +127,84 @@ HingeFit fit_hinge(const std::vector<double>& t_abs, const std::vector<double>& 
   return best;
 }
 
+KinkFit fit_kink(const std::vector<double>& t_abs, const std::vector<double>& y, size_t from) {
+  KinkFit best;
+  const size_t n = t_abs.size();
+  if (n < from + 8) return best;
+  const size_t m = n - from;
+  const double t0 = t_abs[from];
+  // Suffix sums over the samples from `from` on, so that each candidate costs O(1).
+  std::vector<double> su(m + 1, 0), suu(m + 1, 0), sy(m + 1, 0), suy(m + 1, 0);
+  for (size_t i = m; i-- > 0;) {
+    const double u = t_abs[from + i] - t0, v = y[from + i];
+    su[i] = su[i + 1] + u;
+    suu[i] = suu[i + 1] + u * u;
+    sy[i] = sy[i + 1] + v;
+    suy[i] = suy[i + 1] + u * v;
+  }
+  double syy = 0;
+  for (size_t i = from; i < n; ++i) syy += y[i] * y[i];
+  const double mm = static_cast<double>(m);
+  {
+    Eigen::Matrix2d a;
+    a << mm, su[0], su[0], suu[0];
+    const Eigen::Vector2d r(sy[0], suy[0]);
+    if (std::abs(a.determinant()) <= 1e-18) return best;
+    best.sse_line = syy - r.dot(a.inverse() * r);
+  }
+  // SSE of the kink at tau with the samples k.. after it (NaN where b <= 0).
+  auto sse_at = [&](size_t k, double tau, Eigen::Vector3d& theta) {
+    const double q = static_cast<double>(m - k);
+    const double sh = su[k] - q * tau, shh = suu[k] - 2 * tau * su[k] + q * tau * tau;
+    const double suh = suu[k] - tau * su[k], shy = suy[k] - tau * sy[k];
+    Eigen::Matrix3d a;
+    a << mm, su[0], sh, su[0], suu[0], suh, sh, suh, shh;
+    const Eigen::Vector3d r(sy[0], suy[0], shy);
+    if (std::abs(a.determinant()) <= 1e-24) return std::numeric_limits<double>::quiet_NaN();
+    theta = a.inverse() * r;
+    if (theta(2) <= 0) return std::numeric_limits<double>::quiet_NaN();
+    return syy - theta.dot(r);
+  };
+  size_t best_k = 0;
+  double best_sse = std::numeric_limits<double>::infinity();
+  Eigen::Vector3d best_theta = Eigen::Vector3d::Zero();
+  std::vector<double> sse(m, std::numeric_limits<double>::quiet_NaN());
+  for (size_t k = 2; k + 3 <= m; ++k) {
+    Eigen::Vector3d th;
+    sse[k] = sse_at(k, t_abs[from + k] - t0, th);
+    if (sse[k] < best_sse) {
+      best_sse = sse[k];
+      best_k = k;
+      best_theta = th;
+    }
+  }
+  if (best_k == 0) return best;
+  double tau = t_abs[from + best_k] - t0;
+  if (best_k >= 3 && best_k + 1 < m && std::isfinite(sse[best_k - 1]) && std::isfinite(sse[best_k + 1])) {
+    const double a = sse[best_k - 1], c = sse[best_k], d = sse[best_k + 1];
+    const double denom = a - 2 * c + d;
+    if (denom > 0) {
+      const double h = std::clamp(0.5 * (a - d) / denom, -0.5, 0.5);  // in grid steps
+      const double step = h < 0 ? t_abs[from + best_k] - t_abs[from + best_k - 1]
+                                : t_abs[from + best_k + 1] - t_abs[from + best_k];
+      tau += h * step;
+      Eigen::Vector3d th;
+      const double s = sse_at(h < 0 ? best_k : best_k + 1, tau, th);
+      if (std::isfinite(s)) {
+        best_sse = s;
+        best_theta = th;
+      }
+    }
+  }
+  best.ok = true;
+  best.tau_s = tau + t0;
+  best.offset = best_theta(0);
+  best.slope_before = best_theta(1);
+  best.slope_after = best_theta(1) + best_theta(2);
+  best.sse = best_sse;
+  return best;
+}
+
 void detector_add(DetectorState& s, double t, double torque, double ceiling_nm, const DetectorParams& p) {
   s.t_s.push_back(t);
   s.torque_nm.push_back(torque);
@@ -180,6 +260,58 @@ void breakaway_add(BreakawayState& s, double t, double ofg_slip_radps, const Bre
     s.t34_s = h.tau_s;
     s.slope_radps2 = h.slope;
   }
+}
+
+void breakaway_watch_add(BreakawayState& s, double t, double ofg_slip_radps, const BreakawayParams& p) {
+  if ((s.t34_s >= 0 && !s.provisional) || s.stopped) return;
+  if (!p.look_past) {
+    breakaway_add(s, t, ofg_slip_radps, p);
+    if (s.t34_s >= 0 && s.slope_radps2 < p.steep_radps2) {
+      s.slow_t34_s = s.t34_s;
+      s.slow_slope_radps2 = s.slope_radps2;
+      s.t34_s = -1;
+      s.stopped = true;
+    }
+    return;
+  }
+  auto look_past = [&s](double corner_s, double slope) {
+    s.slow_t34_s = corner_s;
+    s.slow_slope_radps2 = slope;
+    s.seen_samples = -1;
+    s.kink_from = static_cast<std::size_t>(std::lower_bound(s.t_s.begin(), s.t_s.end(), corner_s) - s.t_s.begin());
+  };
+  if (s.slow_t34_s < 0) {
+    breakaway_add(s, t, ofg_slip_radps, p);
+    if (s.t34_s < 0 || s.slope_radps2 >= p.clearly_steep * p.steep_radps2) return;
+    // Steep, but not by so much that a creep's noisy slope could not have made it: held
+    // while the watch looks on past it for a steeper kink.
+    s.provisional = s.slope_radps2 >= p.steep_radps2;
+    s.provisional_until_s = s.t34_s + p.recheck_s;
+    look_past(s.t34_s, s.slope_radps2);
+    if (!s.provisional) s.t34_s = -1;
+    return;
+  }
+  if (s.provisional && t > s.provisional_until_s) {
+    s.provisional = false;
+    return;
+  }
+  s.t_s.push_back(t);
+  s.slip_radps.push_back(-ofg_slip_radps);
+  const KinkFit k = fit_kink(s.t_s, s.slip_radps, s.kink_from);
+  if (!k.ok) return;
+  const double n = static_cast<double>(s.t_s.size() - s.kink_from);
+  const double noise_var = k.sse / std::max(1.0, n - 4);
+  const double rise = (k.slope_after - k.slope_before) * (t - k.tau_s);
+  if (s.seen_samples < 0 && rise >= p.rise_radps && k.sse_line - k.sse >= p.z * p.z * noise_var) s.seen_samples = 0;
+  else if (s.seen_samples >= 0) ++s.seen_samples;
+  if (s.seen_samples < p.settle_samples) return;
+  if (k.slope_after >= p.steep_radps2 && k.slope_after >= p.clearly_steep * std::max(0.0, k.slope_before)) {
+    s.t34_s = k.tau_s;
+    s.slope_radps2 = k.slope_after;
+    s.provisional = false;
+    return;
+  }
+  look_past(k.tau_s, k.slope_after);  // another slow one: past it in turn
 }
 
 }  // namespace clutch_hil::controller

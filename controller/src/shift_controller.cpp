@@ -487,8 +487,11 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       // better mark.
       const bool watch_breakaway = !s.breakaway_decides_t34 && !s.current.torque_phase_to_plates &&
                                    p.t34_from_breakaway && p.breakaway.steep_radps2 > 0;
-      if ((s.breakaway_decides_t34 && s.detector.t34_s < 0) || (watch_breakaway && s.breakaway.t34_s < 0)) {
-        breakaway_add(s.breakaway, in.t_s, in.turbine_radps - d.ratio_1 * in.output_radps, p.breakaway);
+      const bool watching = watch_breakaway && (s.breakaway.t34_s < 0 || s.breakaway.provisional);
+      if ((s.breakaway_decides_t34 && s.detector.t34_s < 0) || watching) {
+        const double ofg_slip_radps = in.turbine_radps - d.ratio_1 * in.output_radps;
+        if (s.breakaway_decides_t34) breakaway_add(s.breakaway, in.t_s, ofg_slip_radps, p.breakaway);
+        else breakaway_watch_add(s.breakaway, in.t_s, ofg_slip_radps, p.breakaway);
         if (s.breakaway.t34_s >= 0 && (s.breakaway_decides_t34 || s.breakaway.slope_radps2 >= p.breakaway.steep_radps2))
           s.detector.t34_s = std::max(s.detector.t23_s, s.breakaway.t34_s);
       }

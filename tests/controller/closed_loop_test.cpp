@@ -1094,3 +1094,33 @@ TEST(ClosedLoop, ASteepBreakawayReadsT34BelowTheCeilingsMargin) {
   EXPECT_LT(steep, 4.0);  // two control periods
   EXPECT_GT(crossing, 20.0);
 }
+
+// At 15 % pedal on a plant whose Region-3 ceiling is 10 % above the calibration's (K_is
+// +10 %), the on-coming clutch takes the turbine torque before the plates and ties up
+// against the venting off-going clutch, which lets go at its venting capacity and slowly:
+// its slip creeps until the plates steepen it. The watch looks past the creep to the plates
+// (breakaway_watch_add); stopped at the creep, t34 fell to the ceiling crossing, ~40 ms late.
+TEST(ClosedLoop, ALowPedalBreakawayIsReadAtThePlatesPastTheCreep) {
+  auto p95_ms = [](bool look_past) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.pedal = 0.15;
+    cfg.plant.sequence.repetitions = 10;
+    cfg.plant.onc.k_iso_npm *= 1.1;
+    cfg.controller.breakaway.look_past = look_past;
+    cfg.controller.shaper.learn_p_s = false;  // the calibrated controller: the read alone
+    const auto r = harness::run_closed_loop(cfg);
+    EXPECT_EQ(r.shifts.size(), 10u);
+    std::vector<double> err;
+    for (const auto& s : r.shifts) {
+      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+      if (s.summary.t34_s >= 0 && s.truth.t34_s >= 0) err.push_back(std::abs(s.det_err_t34_s) * 1e3);
+    }
+    EXPECT_EQ(err.size(), 10u);
+    return quantile(err, 0.95);
+  };
+  const double past = p95_ms(true), stopped = p95_ms(false);
+  std::printf("15 %% pedal, K_is +10 %%: |t34 - truth| p95 %.1f ms looking past the creep, %.1f stopped at it\n", past,
+              stopped);
+  EXPECT_LT(past, 4.0);  // two control periods
+  EXPECT_GT(stopped, 20.0);
+}

@@ -108,3 +108,137 @@ TEST(Breakaway, AHoldingClutchIsNotTakenForBreakaway) {
     EXPECT_LT(s.t34_s, 0) << "seed " << seed;
   }
 }
+
+TEST(KinkFit, FindsWhereALineSteepens) {
+  std::vector<double> errors;
+  for (uint64_t seed = 1; seed <= 40; ++seed) {
+    std::mt19937_64 rng(200 + seed);
+    std::normal_distribution<double> noise(0.0, 1.4);
+    std::vector<double> t, y;
+    const double tau = 0.0313;
+    for (int i = 0; i < 25; ++i) {
+      t.push_back(i * kDt);
+      y.push_back(2.0 + 400.0 * t.back() + 3000.0 * std::max(0.0, t.back() - tau) + noise(rng));
+    }
+    const KinkFit k = fit_kink(t, y, 0);
+    ASSERT_TRUE(k.ok) << "seed " << seed;
+    EXPECT_GT(k.sse_line, k.sse);
+    EXPECT_NEAR(k.slope_after, 3400.0, 800.0) << "seed " << seed;
+    errors.push_back(std::abs(k.tau_s - tau));
+  }
+  std::sort(errors.begin(), errors.end());
+  std::printf("kink: |tau error| p50 %.2f ms, p90 %.2f ms over 40 noisy lines\n", 1e3 * errors[20], 1e3 * errors[36]);
+  EXPECT_LT(errors[20], 0.0015);
+  EXPECT_LT(errors[36], 0.003);
+}
+
+TEST(KinkFit, IgnoresTheSamplesBeforeItsStart) {
+  // A step far before `from` must not move the kink found after it.
+  std::vector<double> t, y;
+  for (int i = 0; i < 40; ++i) {
+    t.push_back(i * kDt);
+    const double ti = t.back();
+    y.push_back((ti < 0.02 ? -50.0 : 0.0) + 300.0 * ti + 2000.0 * std::max(0.0, ti - 0.061));
+  }
+  const KinkFit k = fit_kink(t, y, 12);
+  ASSERT_TRUE(k.ok);
+  EXPECT_NEAR(k.tau_s, 0.061, 2e-4);
+  EXPECT_NEAR(k.slope_before, 300.0, 5.0);
+  EXPECT_NEAR(k.slope_after, 2300.0, 25.0);
+  EXPECT_FALSE(fit_kink(t, y, 35).ok);  // too few samples after `from`
+}
+
+namespace {
+// The off-going clutch tied up against an on-coming clutch that took the turbine torque in
+// Region 3 (traced at 15 % pedal, K_is +10 %): it lets go at `creep` and the slip creeps at
+// ~450 rad/s^2 until the plates at `plates`, where the on-coming clutch's jump to Region 4
+// steepens it to ~3500 rad/s^2 for ~8 ms (then the ratio loop takes it). Returns -slip.
+double creeping_slip(double t, double creep, double plates, double creep_radps2 = 450.0) {
+  double s = creep_radps2 * std::max(0.0, t - creep);
+  if (t > plates) s += 25.0 * (1.0 - std::exp(-(t - plates) / 0.007));
+  return -s;
+}
+}  // namespace
+
+// Where only a steep breakaway may decide t34, the slow creep before it is looked past and
+// the plates found; the plain hinge stops at the creep, too slow to be taken.
+TEST(Breakaway, TheWatchLooksPastASlowCreepToTheSteepBreakawayAtThePlates) {
+  BreakawayParams p;
+  std::vector<double> errors;
+  int plain_right = 0;  // the plain hinge's steep reads within 4 ms of the plates
+  for (uint64_t seed = 1; seed <= 40; ++seed) {
+    std::mt19937_64 rng(300 + seed);
+    std::normal_distribution<double> noise(0.0, 1.4);
+    BreakawayState watch, plain;
+    const double creep = 0.0405, plates = 0.0633;
+    for (int i = 0; i < 120 && (watch.t34_s < 0 || watch.provisional); ++i) {
+      const double t = i * kDt, slip = creeping_slip(t, creep, plates) + noise(rng);
+      breakaway_watch_add(watch, t, slip, p);
+      breakaway_add(plain, t, slip, p);
+    }
+    ASSERT_GE(watch.t34_s, 0) << "seed " << seed;
+    EXPECT_GE(watch.slope_radps2, p.steep_radps2);
+    if (plain.t34_s >= 0 && plain.slope_radps2 >= p.steep_radps2 && std::abs(plain.t34_s - plates) < 0.004) ++plain_right;
+    errors.push_back(std::abs(watch.t34_s - plates));
+  }
+  std::sort(errors.begin(), errors.end());
+  std::printf("breakaway watch past a creep: |t34 error| p50 %.2f ms, p90 %.2f ms over 40; the plain hinge right on %d\n",
+              1e3 * errors[20], 1e3 * errors[36], plain_right);
+  EXPECT_LT(errors[20], 0.002);
+  EXPECT_LT(errors[36], 0.004);
+  EXPECT_LT(plain_right, 4);
+}
+
+// A creep with no plates after it (350 rad/s^2, the middle of the traced creeps' range).
+TEST(Breakaway, TheWatchTakesNoSlowCreepForT34) {
+  BreakawayParams p;
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    std::mt19937_64 rng(400 + seed);
+    std::normal_distribution<double> noise(0.0, 1.4);
+    BreakawayState s;
+    for (int i = 0; i < 150; ++i) breakaway_watch_add(s, i * kDt, creeping_slip(i * kDt, 0.05, 1.0, 350.0) + noise(rng), p);
+    EXPECT_LT(s.t34_s, 0) << "seed " << seed;
+    EXPECT_GE(s.slow_t34_s, 0) << "seed " << seed;  // it did see the creep
+  }
+}
+
+TEST(Breakaway, TheWatchReadsASteepBreakawayAsThePlainHingeDoes) {
+  BreakawayParams p;
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    std::mt19937_64 rng(500 + seed);
+    std::normal_distribution<double> noise(0.0, 1.4);
+    BreakawayState watch, plain;
+    for (int i = 0; i < 100 && plain.t34_s < 0; ++i) {
+      const double t = i * kDt, slip = creeping_slip(t, 1.0, 0.0607) + noise(rng);
+      breakaway_watch_add(watch, t, slip, p);
+      breakaway_add(plain, t, slip, p);
+    }
+    ASSERT_GE(plain.t34_s, 0) << "seed " << seed;
+    EXPECT_EQ(watch.t34_s, plain.t34_s) << "seed " << seed;
+  }
+}
+
+// A breakaway steep but not clearly so (at 25 % pedal they run 560-1500 rad/s^2), then the
+// speed change's steady ~240 rad/s^2: held, nothing steeper found past it, and kept.
+TEST(Breakaway, TheWatchKeepsAHeldBreakawayWhenNothingSteeperFollows) {
+  BreakawayParams p;
+  int held = 0;
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    std::mt19937_64 rng(600 + seed);
+    std::normal_distribution<double> noise(0.0, 1.4);
+    BreakawayState watch, plain;
+    const double onset = 0.0607;
+    for (int i = 0; i < 150; ++i) {
+      const double t = i * kDt;
+      const double u = std::max(0.0, t - onset);
+      const double slip = -(15.0 * (1.0 - std::exp(-u / 0.02)) + 240.0 * u) + noise(rng);
+      breakaway_watch_add(watch, t, slip, p);
+      breakaway_add(plain, t, slip, p);
+      if (watch.provisional) held += 1;
+    }
+    ASSERT_GE(plain.t34_s, 0) << "seed " << seed;
+    EXPECT_FALSE(watch.provisional);
+    EXPECT_EQ(watch.t34_s, plain.t34_s) << "seed " << seed;
+  }
+  EXPECT_GT(held, 0);  // the case it is about: some were held
+}

@@ -107,7 +107,7 @@ def test_controller_config_takes_units(tmp_path):
                    'boost_end_x_fraction = "5 %"\n'
                    '[model]\nx_free = "0.6 mm"\nk1_fill = "1.76e-10 m3/(s*Pa)"\n'
                    '[detector]\nlag = "-11 ms"\nonset_lag = "-2 ms"\nonset_threshold = 5\ndriveline_observer = true\n'
-                   't34_from_breakaway = false\n')
+                   't34_from_breakaway = false\nbreakaway_look_past = false\n')
     # the lags are calibrated offsets: they may be leads
     r = subprocess.run([CTL, "--config", str(cfg), "--can", "socketcand://127.0.0.1:1/vcan0"], capture_output=True,
                        text=True, timeout=30)
@@ -167,6 +167,7 @@ def test_controller_config_takes_units(tmp_path):
     ("[detector]\ntorque_phase_lag = \"5 kPa\"\n", "detector.torque_phase_lag is a time"),
     ("[detector]\nbreakaway_steep = -500\n", "detector.breakaway_steep must be a non-negative"),
     ("[detector]\nbreakaway_steep = \"500 ms\"\n", "detector.breakaway_steep"),
+    ("[detector]\nbreakaway_look_past = \"yes\"\n", "detector.breakaway_look_past must be true or false"),
     ("[adapter]\ntemperature_group = -5.0\n", "adapter.temperature_group must be a non-negative finite value"),
     ("[adapter]\ntemperature_group = \"5 kPa\"\n", "adapter.temperature_group"),
 ])

@@ -33,6 +33,7 @@
 // from the clutch's calibrated curve); the crossing is interpolated on a line fitted to
 // the samples around it, and lag compensated.
 #pragma once
+#include <cstddef>
 #include <deque>
 #include <vector>
 
@@ -128,19 +129,54 @@ struct BreakawayParams {
   // at 20 % pedal the ceiling crossing read t34 49-58 ms late (p95) and 3 of 225 runs
   // converged against the truth; with 500 rad/s^2, p95 1.1-1.5 ms and 222. At 25 % it
   // decides the 2-3 % of shifts whose estimate fell short of the margin, at no cost seen
-  // (session 17). At 15 % seven plants are read within 11 ms (p95), but on K_is +10 % and
-  // x_free +10 %, whose higher Region-3 ceilings let the on-coming clutch take over long
-  // before the plates, there is no breakaway at them to read (p95 ~41 ms).
+  // (session 17). At 15 % on K_is +10 % and x_free +10 %, whose higher Region-3 ceilings
+  // let the on-coming clutch take over before the plates, the off-going clutch lets go
+  // slowly first; breakaway_watch_add looks past that to the plates (session 19).
   double steep_radps2 = 500.0;
+  // breakaway_watch_add: a breakaway less than this many times steep_radps2 is held while
+  // the watch looks on for recheck_s past its corner for a kink this many times steeper
+  // than the slip before it (a creep's slope, ~300-500 rad/s^2, is fitted from a few
+  // samples at first: 12 of 40 synthetic 450 rad/s^2 creeps read above 500).
+  double clearly_steep = 2.0;
+  double recheck_s = 0.040;
+  bool look_past = true;  // false: the watch stops at the first breakaway, steep or not
 };
 struct BreakawayState {
   std::vector<double> t_s, slip_radps;  // -(w_t - r1 w_o) since the inertia phase began
   int seen_samples = -1;                // since the onset became significant (-1: not yet)
   double t34_s = -1;
   double slope_radps2 = 0;              // the hinge's rise when t34_s was set
+  // breakaway_watch_add only: a slow breakaway found before (-1: none yet), and the first
+  // sample of the kink fit that looks past it for the steep one.
+  double slow_t34_s = -1;
+  double slow_slope_radps2 = 0;
+  std::size_t kink_from = 0;
+  bool provisional = false;  // t34_s is a steep one held while the watch looks on past it
+  double provisional_until_s = -1;
+  bool stopped = false;      // look_past off: the first breakaway was slow, and that is all
 };
 // Adds one sample of the off-going clutch's slip (w_t - r1 w_o); sets t34_s once found.
 void breakaway_add(BreakawayState& s, double t_s, double ofg_slip_radps, const BreakawayParams& p);
+// The same where only a steep breakaway (BreakawayParams::steep_radps2) marks t34, the
+// turbine torque being below the ceiling's margin: t34_s is set only by a steep one. A slow
+// breakaway found first is where the off-going clutch, tied up against an on-coming clutch
+// that took the turbine torque in Region 3, let go at its venting capacity; its slip then
+// creeps (~400 rad/s^2) until the plates, where the on-coming clutch's jump to Region 4
+// steepens it ten-fold (traced at 15 % pedal on K_is +10 % and x_free +10 %: the creep from
+// 20-25 ms before t34, then 3500-6000 rad/s^2). Past a slow one the watch fits a kink,
+// y = c + a (t - t0) + b max(0, t - tau), on the samples since its corner, and takes tau
+// once the kink is significant against the line and a + b is steep (else it looks past
+// that one in turn).
+void breakaway_watch_add(BreakawayState& s, double t_s, double ofg_slip_radps, const BreakawayParams& p);
+
+struct KinkFit {
+  bool ok = false;
+  double tau_s = 0, offset = 0, slope_before = 0, slope_after = 0, sse = 0, sse_line = 0;
+};
+// Least-squares kink y = c + a (t - t0) + b max(0, t - tau) over the samples from `from`
+// on, best tau on their grid (b > 0), refined between samples as fit_hinge's; sse_line is
+// the straight line's (b = 0).
+KinkFit fit_kink(const std::vector<double>& t, const std::vector<double>& y, std::size_t from);
 
 // Per-shift detector of t23 and t34 from (t, clutch torque estimate) samples.
 struct DetectorState {
