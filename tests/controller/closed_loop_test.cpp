@@ -1067,6 +1067,24 @@ TEST(ClosedLoop, AHighPedalTorquePhaseRunsToThePlatesWithoutAFlare) {
   EXPECT_GT(off.t34_p90_ms, 10.0);  // read at the early breakaway
 }
 
+namespace {
+// |t34 read - the plant's truth| p95 (ms) of the calibrated controller (the read alone, no
+// learning) over `shifts` shifts of `cfg`'s plant, every one of them read.
+double calibrated_t34_p95_ms(harness::ClosedLoopConfig cfg, int shifts) {
+  cfg.plant.sequence.repetitions = shifts;
+  cfg.controller.shaper.learn_p_s = false;
+  const auto r = harness::run_closed_loop(cfg);
+  EXPECT_EQ(r.shifts.size(), static_cast<size_t>(shifts));
+  std::vector<double> err;
+  for (const auto& s : r.shifts) {
+    EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+    if (s.summary.t34_s >= 0 && s.truth.t34_s >= 0) err.push_back(std::abs(s.det_err_t34_s) * 1e3);
+  }
+  EXPECT_EQ(err.size(), static_cast<size_t>(shifts));
+  return quantile(err, 0.95);
+}
+}  // namespace
+
 // Below Region 3's ceiling's margin (20 % pedal: ~33 N m against ~40) the ceiling crossing
 // read t34 35-52 ms late; a steep breakaway of the off-going clutch (detector.
 // breakaway_steep) still marks the plates there.
@@ -1074,18 +1092,8 @@ TEST(ClosedLoop, ASteepBreakawayReadsT34BelowTheCeilingsMargin) {
   auto p95_ms = [](double steep_radps2) {
     harness::ClosedLoopConfig cfg;
     cfg.plant.sequence.pedal = 0.20;
-    cfg.plant.sequence.repetitions = 10;
     cfg.controller.breakaway.steep_radps2 = steep_radps2;
-    cfg.controller.shaper.learn_p_s = false;  // the calibrated controller: the read alone
-    const auto r = harness::run_closed_loop(cfg);
-    EXPECT_EQ(r.shifts.size(), 10u);
-    std::vector<double> err;
-    for (const auto& s : r.shifts) {
-      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
-      if (s.summary.t34_s >= 0 && s.truth.t34_s >= 0) err.push_back(std::abs(s.det_err_t34_s) * 1e3);
-    }
-    EXPECT_EQ(err.size(), 10u);
-    return quantile(err, 0.95);
+    return calibrated_t34_p95_ms(cfg, 10);
   };
   const double steep = p95_ms(controller::BreakawayParams{}.steep_radps2), crossing = p95_ms(0);
   std::printf("20 %% pedal: |t34 - truth| p95 %.1f ms by the steep breakaway, %.1f by the ceiling crossing\n", steep,
@@ -1104,19 +1112,9 @@ TEST(ClosedLoop, ALowPedalBreakawayIsReadAtThePlatesPastTheCreep) {
   auto p95_ms = [](bool look_past) {
     harness::ClosedLoopConfig cfg;
     cfg.plant.sequence.pedal = 0.15;
-    cfg.plant.sequence.repetitions = 10;
     cfg.plant.onc.k_iso_npm *= 1.1;
     cfg.controller.breakaway.look_past = look_past;
-    cfg.controller.shaper.learn_p_s = false;  // the calibrated controller: the read alone
-    const auto r = harness::run_closed_loop(cfg);
-    EXPECT_EQ(r.shifts.size(), 10u);
-    std::vector<double> err;
-    for (const auto& s : r.shifts) {
-      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
-      if (s.summary.t34_s >= 0 && s.truth.t34_s >= 0) err.push_back(std::abs(s.det_err_t34_s) * 1e3);
-    }
-    EXPECT_EQ(err.size(), 10u);
-    return quantile(err, 0.95);
+    return calibrated_t34_p95_ms(cfg, 10);
   };
   const double past = p95_ms(true), stopped = p95_ms(false);
   std::printf("15 %% pedal, K_is +10 %%: |t34 - truth| p95 %.1f ms looking past the creep, %.1f stopped at it\n", past,
