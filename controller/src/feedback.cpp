@@ -56,6 +56,17 @@ bool fit_line(const std::vector<double>& t, const std::vector<double>& y, size_t
 }
 }  // namespace
 
+namespace {
+// Between grid points: the vertex of the parabola through the residuals at k - 1, k and
+// k + 1, in grid steps within [-0.5, 0.5]; NaN where they do not bend upwards.
+double vertex_offset(const std::vector<double>& sse, size_t k) {
+  const double a = sse[k - 1], m = sse[k], c = sse[k + 1];
+  const double denom = a - 2 * m + c;
+  if (!(denom > 0)) return std::numeric_limits<double>::quiet_NaN();
+  return std::clamp(0.5 * (a - c) / denom, -0.5, 0.5);
+}
+}  // namespace
+
 HingeFit fit_hinge(const std::vector<double>& t_abs, const std::vector<double>& y) {
   HingeFit best;
   const size_t n = t_abs.size();
@@ -101,14 +112,11 @@ HingeFit fit_hinge(const std::vector<double>& t_abs, const std::vector<double>& 
   }
   if (best_k == 0) return best;
   double tau = t_abs[best_k] - t0;
-  // Between grid points: the vertex of the parabola through the three residuals.
   if (best_k >= 2 && best_k + 1 < n && std::isfinite(sse[best_k - 1]) && std::isfinite(sse[best_k + 1])) {
-    const double a = sse[best_k - 1], m = sse[best_k], c = sse[best_k + 1];
-    const double denom = a - 2 * m + c;
-    if (denom > 0) {
-      const double h = 0.5 * (a - c) / denom;  // in grid steps, within (-0.5, 0.5)
+    const double h = vertex_offset(sse, best_k);
+    if (std::isfinite(h)) {
       const double step = h < 0 ? t_abs[best_k] - t_abs[best_k - 1] : t_abs[best_k + 1] - t_abs[best_k];
-      tau += std::clamp(h, -0.5, 0.5) * step;
+      tau += h * step;
       const size_t k = h < 0 ? best_k : best_k + 1;  // first sample after the refined tau
       double cc, bb;
       const double s = sse_at(k, tau, cc, bb);
@@ -181,10 +189,8 @@ KinkFit fit_kink(const std::vector<double>& t_abs, const std::vector<double>& y,
   if (best_k == 0) return best;
   double tau = t_abs[from + best_k] - t0;
   if (best_k >= 3 && best_k + 1 < m && std::isfinite(sse[best_k - 1]) && std::isfinite(sse[best_k + 1])) {
-    const double a = sse[best_k - 1], c = sse[best_k], d = sse[best_k + 1];
-    const double denom = a - 2 * c + d;
-    if (denom > 0) {
-      const double h = std::clamp(0.5 * (a - d) / denom, -0.5, 0.5);  // in grid steps
+    const double h = vertex_offset(sse, best_k);  // between grid points, as fit_hinge
+    if (std::isfinite(h)) {
       const double step = h < 0 ? t_abs[from + best_k] - t_abs[from + best_k - 1]
                                 : t_abs[from + best_k + 1] - t_abs[from + best_k];
       tau += h * step;
@@ -268,15 +274,13 @@ void breakaway_watch_add(BreakawayState& s, double t, double ofg_slip_radps, con
     breakaway_add(s, t, ofg_slip_radps, p);
     if (s.t34_s >= 0 && s.slope_radps2 < p.steep_radps2) {
       s.slow_t34_s = s.t34_s;
-      s.slow_slope_radps2 = s.slope_radps2;
       s.t34_s = -1;
       s.stopped = true;
     }
     return;
   }
-  auto look_past = [&s](double corner_s, double slope) {
+  auto look_past = [&s](double corner_s) {
     s.slow_t34_s = corner_s;
-    s.slow_slope_radps2 = slope;
     s.seen_samples = -1;
     s.kink_from = static_cast<std::size_t>(std::lower_bound(s.t_s.begin(), s.t_s.end(), corner_s) - s.t_s.begin());
   };
@@ -287,7 +291,7 @@ void breakaway_watch_add(BreakawayState& s, double t, double ofg_slip_radps, con
     // while the watch looks on past it for a steeper kink.
     s.provisional = s.slope_radps2 >= p.steep_radps2;
     s.provisional_until_s = s.t34_s + p.recheck_s;
-    look_past(s.t34_s, s.slope_radps2);
+    look_past(s.t34_s);
     if (!s.provisional) s.t34_s = -1;
     return;
   }
@@ -311,7 +315,7 @@ void breakaway_watch_add(BreakawayState& s, double t, double ofg_slip_radps, con
     s.provisional = false;
     return;
   }
-  look_past(k.tau_s, k.slope_after);  // another slow one: past it in turn
+  look_past(k.tau_s);  // another slow one: past it in turn
 }
 
 }  // namespace clutch_hil::controller

@@ -149,7 +149,6 @@ struct BreakawayState {
   // breakaway_watch_add only: a slow breakaway found before (-1: none yet), and the first
   // sample of the kink fit that looks past it for the steep one.
   double slow_t34_s = -1;
-  double slow_slope_radps2 = 0;
   std::size_t kink_from = 0;
   bool provisional = false;  // t34_s is a steep one held while the watch looks on past it
   double provisional_until_s = -1;
