@@ -282,6 +282,7 @@ void breakaway_watch_add(BreakawayState& s, double t, double ofg_slip_radps, con
   auto look_past = [&s](double corner_s) {
     s.slow_t34_s = corner_s;
     s.seen_samples = -1;
+    s.kink_steepest_radps2 = 0;
     s.kink_from = static_cast<std::size_t>(std::lower_bound(s.t_s.begin(), s.t_s.end(), corner_s) - s.t_s.begin());
   };
   if (s.slow_t34_s < 0) {
@@ -308,10 +309,13 @@ void breakaway_watch_add(BreakawayState& s, double t, double ofg_slip_radps, con
   const double rise = (k.slope_after - k.slope_before) * (t - k.tau_s);
   if (s.seen_samples < 0 && rise >= p.rise_radps && k.sse_line - k.sse >= p.z * p.z * noise_var) s.seen_samples = 0;
   else if (s.seen_samples >= 0) ++s.seen_samples;
+  if (s.seen_samples < 0) return;
+  s.kink_steepest_radps2 = std::max(s.kink_steepest_radps2, k.slope_after);
   if (s.seen_samples < p.settle_samples) return;
-  if (k.slope_after >= p.steep_radps2 && k.slope_after >= p.clearly_steep * std::max(0.0, k.slope_before)) {
+  const double steepest = s.kink_steepest_radps2;
+  if (steepest >= p.steep_radps2 && steepest >= p.clearly_steep * std::max(0.0, k.slope_before)) {
     s.t34_s = k.tau_s;
-    s.slope_radps2 = k.slope_after;
+    s.slope_radps2 = steepest;
     s.provisional = false;
     return;
   }

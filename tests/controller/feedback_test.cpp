@@ -220,6 +220,41 @@ TEST(Breakaway, TheWatchReadsASteepBreakawayAsThePlainHingeDoes) {
 
 // A breakaway steep but not clearly so (at 25 % pedal they run 560-1500 rad/s^2), then the
 // speed change's steady ~240 rad/s^2: held, nothing steeper found past it, and kept.
+// A recorded slip (the plant through the real codec, 15 % pedal, K_is +10 %, the calibrated
+// controller with the speed change's feed-forward, noise seed 1, shift 1; w_t - r1 w_o in
+// rad/s every 2 ms from the inertia phase's start, 174 ms into the shift). The off-going
+// clutch lets go at 245.3 ms; its slip falls to -8 rad/s by 260 (a creep steep enough to be
+// held, the hinge's 638 rad/s^2) and stays there until the plates at 263.4, where it jumps
+// to -35 by 272 and the ratio loop takes it back to -12 by 292. The kink's a + b fitted over
+// a window that runs on into that recovery fell below twice the creep's slope while it
+// settled, the held creep stood and t34 was read at 250.2, 13 ms early.
+TEST(Breakaway, TheWatchFindsThePlatesPastAHeldCreepWhoseJumpTheLoopTakesBack) {
+  const double slip_radps[] = {
+      -0.811, -1.879, -0.053, 0.655, -1.413, -1.062, -0.824, -0.774, 2.884, -1.707,
+      -1.596, 0.115, -1.187, 0.446, -0.046, -0.525, 0.546, -0.118, 1.502, 1.363,
+      1.886, 1.850, -0.410, 0.088, -1.051, 1.467, 0.434, 0.380, -1.233, 0.433,
+      -1.434, -0.623, -1.230, 1.447, 0.479, 0.057, 0.607, -2.226, -0.671, 0.390,
+      -2.052, -4.398, -6.055, -8.055, -8.067, -6.755, -9.123, -24.654, -29.477, -35.007,
+      -31.405, -32.109, -29.386, -26.297, -22.516, -15.947, -16.837, -13.366, -13.176, -11.737,
+      -13.547, -15.499, -18.710, -20.139, -23.039, -28.344, -31.845, -28.451, -30.383, -30.237,
+      -33.013, -27.019, -29.626, -30.435,
+  };
+  const double t0_s = 0.174, plates_s = 0.2634;
+  BreakawayParams p;
+  BreakawayState watch;
+  bool held = false;
+  for (size_t i = 0; i < std::size(slip_radps) && (watch.t34_s < 0 || watch.provisional); ++i) {
+    breakaway_watch_add(watch, t0_s + kDt * static_cast<double>(i), slip_radps[i], p);
+    held = held || watch.provisional;
+  }
+  std::printf("recorded slip: t34 %.1f ms (plates %.1f), a + b %.0f rad/s^2, held first %d\n", 1e3 * watch.t34_s,
+              1e3 * plates_s, watch.slope_radps2, held);
+  EXPECT_TRUE(held);  // the case it is about
+  EXPECT_FALSE(watch.provisional);
+  EXPECT_LT(std::abs(watch.t34_s - plates_s), 0.004);
+  EXPECT_GE(watch.slope_radps2, p.clearly_steep * p.steep_radps2);
+}
+
 TEST(Breakaway, TheWatchKeepsAHeldBreakawayWhenNothingSteeperFollows) {
   BreakawayParams p;
   int held = 0;

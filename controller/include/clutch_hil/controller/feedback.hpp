@@ -153,6 +153,7 @@ struct BreakawayState {
   bool provisional = false;  // t34_s is a steep one held while the watch looks on past it
   double provisional_until_s = -1;
   bool stopped = false;      // look_past off: the first breakaway was slow, and that is all
+  double kink_steepest_radps2 = 0;  // the kink's steepest a + b while it settled
 };
 // Adds one sample of the off-going clutch's slip (w_t - r1 w_o); sets t34_s once found.
 void breakaway_add(BreakawayState& s, double t_s, double ofg_slip_radps, const BreakawayParams& p);
@@ -165,7 +166,11 @@ void breakaway_add(BreakawayState& s, double t_s, double ofg_slip_radps, const B
 // 20-25 ms before t34, then 3500-6000 rad/s^2). Past a slow one the watch fits a kink,
 // y = c + a (t - t0) + b max(0, t - tau), on the samples since its corner, and takes tau
 // once the kink is significant against the line and a + b is steep (else it looks past
-// that one in turn).
+// that one in turn). Steep is judged by the steepest a + b over the samples the kink took
+// to settle: past the plates the ratio loop takes the slip back (it overshoots, traced at
+// 15 % with the speed change's feed-forward: -9 -> -35 rad/s in 6 ms, then back to -12
+// over 20 ms), and a + b fitted over a window that runs on into that recovery falls from
+// ~4300 to ~1700 rad/s^2 in the three samples the kink settles over.
 void breakaway_watch_add(BreakawayState& s, double t_s, double ofg_slip_radps, const BreakawayParams& p);
 
 struct KinkFit {
