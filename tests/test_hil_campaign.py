@@ -119,8 +119,8 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     assert "the baseline's boost 100 ms, stroke pressure 140 kPa, fill 160 ms" in report
     assert "its integral waiting for the contact: after_approach" in report
     assert ("Region-3 drive 100 kPa (down 15 / up 1 kPa per driven shift), its trust within 5 degC of oil, kept in "
-            "cells 5 degC apart, its floor held until the model puts t34 50 ms past the off-going release, first fill "
-            "105 ms then 200 kPa") in report
+            "cells 5 degC apart, its floor held until the model puts t34 50 ms past the off-going release, speed change "
+            "250 ms, first fill 105 ms then 200 kPa") in report
     assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
     assert abs(run["shifts"][-1]["k1"] / 1.76e-10 - 0.5) < 0.5 * 0.05

@@ -381,18 +381,23 @@ TEST(ClosedLoop, DetectionAgainstPlantTruthOnTheNinePlants) {
 // releases the off-going clutch sooner and cuts the output-torque dip (the plant's truth),
 // and with the on-coming clutch kept on the torque phase's law to 50 ms the onset's
 // refinement keeps its samples, so the record's t23 stays about as good. The default
-// (40 + 50 ms) sits between, where the campaign keeps x_free -10 %'s convergence.
+// (40 + 50 ms) sits between, where the campaign keeps x_free -10 %'s convergence. With the
+// feed-forward sized for the speed change (speed_change_s 0.25, the default since session
+// 20) every ramp dips less and the default keeps less of the gain: medians 45.7 / 43.7 /
+// 44.9 N m (50 / 30 / default) over six seeds, against 46.3 / 44.8 / 45.0 over three
+// with the phase's 0.30 s; over three seeds the 50 ms ramp's median fell to 45.4, inside
+// the half newton the default is held to, so six.
 TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord) {
   struct Figures {
     double dip_nm = 0, shift_s = 0, t23_abs_err_s = 0;
   };
   auto run = [](double ramp_s, double law_min_s) {
-    // Medians over three noise seeds: a run of 20 shifts may hold one or two whose soft
+    // Medians over six noise seeds: a run of 20 shifts may hold one or two whose soft
     // contact the onset test reads ~100 ms late (0.3 % of the campaign's shifts), and one
     // run's history (its first fill, its adapter's path) moves its own median dip by ~1 N m;
     // a mean or a single run would then judge the ramp by that chance.
     std::vector<double> dip_nm, shift_s, t23_abs_err_s;
-    for (int seed = 1; seed <= 3; ++seed) {
+    for (int seed = 1; seed <= 6; ++seed) {
       harness::ClosedLoopConfig cfg;
       cfg.seed = seed;
       cfg.plant.sequence.repetitions = 14;
@@ -423,7 +428,7 @@ TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord
   const Figures long_ramp = run(0.05, 0), short_ramp = run(0.03, 0.05),
                 by_default = run(defaults.torque_phase_s, defaults.torque_law_min_s);
   EXPECT_LT(short_ramp.dip_nm, long_ramp.dip_nm - 1.0);
-  EXPECT_LT(by_default.dip_nm, long_ramp.dip_nm - 0.5);  // the default takes most of the gain
+  EXPECT_LT(by_default.dip_nm, long_ramp.dip_nm - 0.5);  // the default keeps part of the gain
   EXPECT_LT(short_ramp.shift_s, long_ramp.shift_s);
   EXPECT_LT(short_ramp.t23_abs_err_s, long_ramp.t23_abs_err_s + 0.002);
 }

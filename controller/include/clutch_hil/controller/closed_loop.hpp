@@ -87,25 +87,23 @@ struct ClosedLoopParams {
   // changes the reference the results are stated against.
   TorquePiWait torque_pi_waits_for_contact = TorquePiWait::kAfterApproach;
   double inertia_phase_s = 0.30;
-  // The speed change's own time, from the off-going clutch's breakaway to ratio_2 (0, the
-  // default: inertia_phase_s). The speed cannot change before the off-going clutch lets go,
-  // at t34 where the turbine torque is above Region 3's ceiling, 50-80 ms into the phase, and
-  // the ramp from the phase's start then asks for it to be done by the phase's end: in
+  // The speed change's own time, from the off-going clutch's breakaway to ratio_2 (0:
+  // inertia_phase_s). The speed cannot change before the off-going clutch lets go, at t34
+  // where the turbine torque is above Region 3's ceiling, 50-80 ms into the phase, and the
+  // ramp from the phase's start then asks for it to be done by the phase's end: in
   // 0.22-0.25 s, not 0.30. The feed-forward's deceleration torque J_t (r1 - r2) w_o / T is
   // that of the change as it is asked for when T is this; with 0.30 it is ~20 % short and
   // the PI makes up the rest after the breakaway. Why it matters beyond the loop: the harder
   // step at the plates tears the off-going clutch loose more sharply and the breakaway's
-  // read of t34 is sharper. Campaign at 80 degC with 0.25 s (/tmp/s17_one against
-  // /tmp/one_final; controller/README.md, session 17): t34 p95 K_is -10 % 5.0 -> 3.7 ms, x_max
-  // -10 % 4.2 -> 3.4, x_free -10 % 8.1 -> 7.2, nominal 3.4 -> 3.2; converged 220 against 222
-  // of 225 (over 50 more starts on x_max +10 % / x_free -10 %: 49 / 46 against 47 / 47),
-  // against the truth 225 against 221; the baseline's dip 0.1-2.0 N m and energy 0-21 J lower
-  // too. Not the default yet: three tests of other mechanisms move with it (the fixed drive's
-  // misses on x_free -10 % no longer above the learned margin's, 36 / 36 of 128 shifts against
-  // 39 / 31; the 40 ms torque phase's dip no longer below the 50 ms one's; the unlearned
-  // detection test's pooled t34 p95 4.4 against 4.0 ms over 54 shifts, ~4.5 for both over
-  // 108), and their evidence has to be made again under it first.
-  double speed_change_s = 0.0;
+  // read of t34 is sharper. The default since session 20. Full campaign at 25 % pedal, 80
+  // degC (/tmp/s20_p25sc against /tmp/s19_p25 at 0): converged 223 against 221 of 225
+  // (x_free -10 % 25 against 23), against the truth 225 against 220; t34 p95 within 3.3 ms
+  // on eight plants (K_is -10 % 4.7 -> 3.3, x_max -10 % 4.0 -> 3.3; x_free -10 % 7.9 -> 6.7,
+  // its tie-up p95 5.8 -> 4.6); the dip up to 2.7 N m lower learned (nominal +0.1) and 0.8-2.0 baseline, so the
+  // learned lead over the baseline 1.1-4.3 N m against 1.2-4.7 (nominal 1.9 against 3.0),
+  // energy worse on three plants against four (session 17's first measure: /tmp/s17_one).
+  // Other pedals: controller/README.md, "The speed change's own time".
+  double speed_change_s = 0.25;
   // The reference re-aimed at the speed change (false: the phase's one ramp). Once the
   // off-going clutch's slip -(w_t - r1 w_o) reaches speed_change_slip_radps, the reference
   // goes from where it stands to ratio_2 at speed_change_s after the change began (the slip's
