@@ -54,9 +54,7 @@ bool fit_line(const std::vector<double>& t, const std::vector<double>& y, size_t
   intercept = (sy - slope * st) / static_cast<double>(n) - slope * t0;
   return true;
 }
-}  // namespace
 
-namespace {
 // Between grid points: the vertex of the parabola through the residuals at k - 1, k and
 // k + 1, in grid steps within [-0.5, 0.5]; NaN where they do not bend upwards.
 double vertex_offset(const std::vector<double>& sse, size_t k) {

@@ -218,8 +218,6 @@ TEST(Breakaway, TheWatchReadsASteepBreakawayAsThePlainHingeDoes) {
   }
 }
 
-// A breakaway steep but not clearly so (at 25 % pedal they run 560-1500 rad/s^2), then the
-// speed change's steady ~240 rad/s^2: held, nothing steeper found past it, and kept.
 // A recorded slip (the plant through the real codec, 15 % pedal, K_is +10 %, the calibrated
 // controller with the speed change's feed-forward, noise seed 1, shift 1; w_t - r1 w_o in
 // rad/s every 2 ms from the inertia phase's start, 174 ms into the shift). The off-going
@@ -255,6 +253,8 @@ TEST(Breakaway, TheWatchFindsThePlatesPastAHeldCreepWhoseJumpTheLoopTakesBack) {
   EXPECT_GE(watch.slope_radps2, p.clearly_steep * p.steep_radps2);
 }
 
+// A breakaway steep but not clearly so (at 25 % pedal they run 560-1500 rad/s^2), then the
+// speed change's steady ~240 rad/s^2: held, nothing steeper found past it, and kept.
 TEST(Breakaway, TheWatchKeepsAHeldBreakawayWhenNothingSteeperFollows) {
   BreakawayParams p;
   int held = 0;

@@ -99,9 +99,10 @@ struct ClosedLoopParams {
   // degC (/tmp/s20_p25sc against /tmp/s19_p25 at 0): converged 223 against 221 of 225
   // (x_free -10 % 25 against 23), against the truth 225 against 220; t34 p95 within 3.3 ms
   // on eight plants (K_is -10 % 4.7 -> 3.3, x_max -10 % 4.0 -> 3.3; x_free -10 % 7.9 -> 6.7,
-  // its tie-up p95 5.8 -> 4.6); the dip up to 2.7 N m lower learned (nominal +0.1) and 0.8-2.0 baseline, so the
-  // learned lead over the baseline 1.1-4.3 N m against 1.2-4.7 (nominal 1.9 against 3.0),
-  // energy worse on three plants against four (session 17's first measure: /tmp/s17_one).
+  // its tie-up p95 5.8 -> 4.6); the dip up to 2.7 N m lower learned (nominal +0.1) and
+  // 0.8-2.0 baseline, so the learned lead over the baseline 1.1-4.3 N m against 1.2-4.7
+  // (nominal 1.9 against 3.0), energy worse on three plants against four (session 17's
+  // first measure: /tmp/s17_one).
   // Other pedals: controller/README.md, "The speed change's own time".
   double speed_change_s = 0.25;
   // The reference re-aimed at the speed change (false: the phase's one ramp). Once the
