@@ -216,14 +216,16 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
       b.head(2) = -e;
     }
     A.middleRows(timing, 3) = std::sqrt(p.damping) * Eigen::Matrix3d::Identity();
-    if (k_prior) {
-      // k_prior_s * log(K (u + du) / K_ref), linearised in du.
+    // k_prior_w * log(K (u + du) / K_ref), linearised in du.
+    auto set_k_prior_rows = [&](double w) {
       const Eigen::Index r0 = A.rows() - 2;
       for (int i = 0; i < 2; ++i) {
-        A(r0 + i, i) = p.k_prior_s / a.u[i];
-        b[r0 + i] = -p.k_prior_s * log_k_over_ref(a, p, i);
+        A(r0 + i, i) = w / a.u[i];
+        b[r0 + i] = -w * log_k_over_ref(a, p, i);
       }
-    }
+    };
+    double k_prior_w = k_prior ? p.k_prior_s : 0;
+    if (k_prior) set_k_prior_rows(k_prior_w);
     // The identified F0 as a third measurement: a row weighing its relative error against
     // the timing errors (f0_prior_s seconds per unit).
     if (prior) {
@@ -236,25 +238,62 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
       hi[i] = std::min(p.hi[i] - a.u[i], p.max_step);
     }
     if (identified && !prior) lo[2] = hi[2] = 0;
-    const BvlsResult r = bvls(A, b, lo, hi);
+    // The timing errors' squared norm at theta0 s, on the model: the window's (by group), or
+    // this shift's (its detected times are t_model(u) - e).
+    const Eigen::Vector2d t_meas =
+        windowed || ev.cmd_pa.empty()
+            ? Eigen::Vector2d::Zero()
+            : Eigen::Vector2d(model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, with_theta0(a, m)) - e);
+    auto timing_cost = [&](const AdapterState& s) {
+      const ClutchModelParams ms = with_theta0(s, m);
+      if (grouped) return grouped_cost(a.window, groups, ms);
+      return (windowed ? window_error(a.window, ms)
+                       : Eigen::Vector2d(model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, ms) - t_meas))
+          .squaredNorm();
+    };
+    BvlsResult r = bvls(A, b, lo, hi);
+    // The prior may not cost the fit more than k_prior_residual_s: the timing errors the step
+    // leaves (on the model, at theta0 + step) may exceed those of the step without the prior
+    // by at most that, or the prior's weight is halved, up to kPriorHalvings times, then
+    // dropped (the regularisation weight by the discrepancy principle). What a fixed weight
+    // leaves is a bias where the data's K1, K2 lie far from the reference along the weak
+    // direction, as they do where the model's stroke geometry is off (x_max +10 %, x_free
+    // -10 %: e_t23 -3 ms at 5 ms/unit).
+    constexpr int kPriorHalvings = 6;
+    auto timing_residual_s = [&](const Eigen::VectorXd& du) {
+      if (ev.cmd_pa.empty()) return (A.topRows(timing) * du - b.head(timing)).norm();  // linearised
+      AdapterState trial = a;
+      trial.u += du;
+      return std::sqrt(timing_cost(trial));
+    };
+    if (k_prior && p.k_prior_residual_s > 0 && r.status == BvlsStatus::kOptimal &&
+        timing_residual_s(r.x) > p.k_prior_residual_s) {
+      set_k_prior_rows(0);
+      const BvlsResult data_alone = bvls(A, b, lo, hi);
+      const double allowed_s =
+          (data_alone.status == BvlsStatus::kOptimal ? timing_residual_s(data_alone.x) : 0) + p.k_prior_residual_s;
+      for (int halving = 1; r.status == BvlsStatus::kOptimal && timing_residual_s(r.x) > allowed_s; ++halving) {
+        if (halving > kPriorHalvings) {
+          k_prior_w = 0;
+          r = data_alone;
+          break;
+        }
+        k_prior_w *= 0.5;
+        set_k_prior_rows(k_prior_w);
+        r = bvls(A, b, lo, hi);
+      }
+    }
     if (r.status == BvlsStatus::kOptimal) {
       // Safeguard beyond the thesis: the model is cheap, so the step is checked on it. The
       // detected times of this shift are t = t_model(u) - e; a step whose model times are
       // further from them than now is halved (a backtracking line search).
       Eigen::Vector3d step = r.x;
       if (p.line_search && !ev.cmd_pa.empty()) {
-        const Eigen::Vector2d t_meas =
-            windowed ? Eigen::Vector2d::Zero()
-                     : Eigen::Vector2d(model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, with_theta0(a, m)) - e);
-        // The objective the step minimises, without its damping: the timing errors (the
-        // window's, or this shift's) and the K prior.
+        // The objective the step minimises, without its damping: the timing errors and the
+        // K prior.
         auto cost = [&](const AdapterState& s) {
-          const ClutchModelParams ms = with_theta0(s, m);
-          double c = grouped ? grouped_cost(a.window, groups, ms)
-                             : (windowed ? window_error(a.window, ms)
-                                         : Eigen::Vector2d(model_event_times(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, ms) - t_meas))
-                                   .squaredNorm();
-          for (int i = 0; i < 2 && k_prior; ++i) c += std::pow(p.k_prior_s * log_k_over_ref(s, p, i), 2);
+          double c = timing_cost(s);
+          for (int i = 0; i < 2 && k_prior; ++i) c += std::pow(k_prior_w * log_k_over_ref(s, p, i), 2);
           return c;
         };
         const double now = cost(a);

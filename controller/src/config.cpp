@@ -82,7 +82,9 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"schedule", "shift_speed_per_pedal", Dim::kSpeed, &p.shift_speed_per_pedal_mps},  // per unit of pedal
       {"adapter", "damping", Dim::kDimensionless, &a.damping},    // lambda of (3.26), s^2 per unit^2
       {"adapter", "max_step", Dim::kDimensionless, &a.max_step},  // per update, relative
+      {"adapter", "fd_step", Dim::kDimensionless, &a.fd_step},    // the model's finite differences, relative
       {"adapter", "k_prior", Dim::kTime, &a.k_prior_s},           // s per unit of log K; 0: none
+      {"adapter", "k_prior_residual", Dim::kTime, &a.k_prior_residual_s},  // the timing residual the prior may leave; 0: any
       {"adapter", "temperature_group", Dim::kTemperature, &a.temperature_group_c},  // degC apart; 0: one mean
   };
   for (const auto& [section, node] : root) {
@@ -159,6 +161,8 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
   }
   if (p.model.x_free_m >= p.model.x_max_m) throw std::runtime_error(fmt::format("{}: model.x_free must be less than model.x_max", path));
   if (!(a.max_step > 0)) throw std::runtime_error(fmt::format("{}: adapter.max_step must be positive", path));
+  if (!(a.fd_step > 0 && a.fd_step <= 0.4))  // 0.4: where the widening of a flat column stops
+    throw std::runtime_error(fmt::format("{}: adapter.fd_step must be above 0 and at most 0.4", path));
   if (!(p.model.laminar_visc_exponent >= 0 && p.model.laminar_visc_exponent <= 2))
     throw std::runtime_error(fmt::format("{}: model.laminar_visc_exponent must be from 0 to 2", path));
   // The phases' ramps divide by their durations.

@@ -92,23 +92,34 @@ EstimatorState estimator_step(const EstimatorState& s0, double u_cmd, double oil
       const double h = dt / kSub;
       const double x_before = s.x_m;
       const double k1_scale = laminar_k1_scale(p, oil_temp_c);
+      // Event times are interpolated within the sub-step the piston crossed the level in:
+      // the adapter differentiates them with respect to the flow coefficients, and 2 ms
+      // steps would hide small changes. (Interpolated over the whole tick, a crossing in an
+      // early sub-step read up to 3/4 of a tick late, and t34 moved in jumps as K did.)
+      double t23_in_tick_s = -1;
+      double span_s = dt;  // the time the sub-steps covered
       for (int i = 0; i < kSub; ++i) {
+        const double x_sub = s.x_m;
         const double dp = u - model_pressure_pa(p, s.x_m);
         s.x_m -= h * flow_m3ps(p, dp, k1_scale) / p.area_m2;  // (2.10)
-        if (s.x_m <= 0) break;
-        if (s.x_m >= p.x_max_m) break;
+        const auto in_sub = [&](double level) { return (i + std::clamp((x_sub - level) / (x_sub - s.x_m), 0.0, 1.0)) * h; };
+        if (t23_in_tick_s < 0 && x_sub > p.x_free_m && s.x_m <= p.x_free_m) t23_in_tick_s = in_sub(p.x_free_m);
+        if (s.x_m <= 0) {
+          span_s = in_sub(0.0);
+          break;
+        }
+        if (s.x_m >= p.x_max_m) {
+          span_s = (i + 1) * h;
+          break;
+        }
       }
       s.dxdt_mps = (s.x_m - x_before) / dt;
       s.reversed = s.x_m > x_before;
-      // Event times are interpolated within the tick: the adapter differentiates them
-      // with respect to the flow coefficients, and 2 ms steps would hide small changes.
-      auto crossing = [&](double level) {
-        const double frac = x_before != s.x_m ? (x_before - level) / (x_before - s.x_m) : 1.0;
-        return s0.t_s + std::clamp(frac, 0.0, 1.0) * dt;
-      };
+      // x_free crossed in this tick (or before it, had t23 not been set then: its start).
+      const double t23_cross_s = s0.t_s + std::max(0.0, t23_in_tick_s);
       if (s.x_m <= 0) {
-        if (s.t23_s < 0) s.t23_s = crossing(p.x_free_m);
-        if (s.t34_s < 0) s.t34_s = crossing(0.0);
+        if (s.t23_s < 0) s.t23_s = t23_cross_s;
+        if (s.t34_s < 0) s.t34_s = s0.t_s + span_s;
         s.x_m = 0;
         s.region = 4;
         s.p4_pa = model_pressure_pa(p, 0);  // continuous at the plates: (2.7)
@@ -124,7 +135,7 @@ EstimatorState estimator_step(const EstimatorState& s0, double u_cmd, double oil
         break;
       }
       s.region = s.x_m <= p.x_free_m ? 3 : 2;
-      if (s.region == 3 && s.t23_s < 0) s.t23_s = crossing(p.x_free_m);
+      if (s.region == 3 && s.t23_s < 0) s.t23_s = t23_cross_s;
       const double target = model_pressure_pa(p, s.x_m);
       if (s.lpf_active) {
         s.p_pa += dt / p.return_lpf_tau_s * (target - s.p_pa);

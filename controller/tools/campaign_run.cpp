@@ -62,6 +62,11 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 100));
   app.add_option("--k-prior", adapter.k_prior_s, "K1, K2 pulled toward the calibration, s per unit of log (0: no prior)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--fd-step", adapter.fd_step, "the model's finite-difference step for the Jacobian, relative")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--k-prior-residual", adapter.k_prior_residual_s,
+                 "the timing residual the K prior may leave, s (0: the prior's fixed weight)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--temperature-group", adapter.temperature_group_c,
                  "window shifts this many degC apart fitted as separate groups (0: one mean error)")
       ->check(CLI::NonNegativeNumber);
@@ -135,6 +140,7 @@ int main(int argc, char** argv) {
       keep("--max-step", adapter.max_step, from_file.max_step);
       keep("--window", adapter.window_shifts, from_file.window_shifts);
       keep("--k-prior", adapter.k_prior_s, from_file.k_prior_s);
+      keep("--k-prior-residual", adapter.k_prior_residual_s, from_file.k_prior_residual_s);
       keep("--temperature-group", adapter.temperature_group_c, from_file.temperature_group_c);
       keep("--no-identify-f0", adapter.identify_f0, from_file.identify_f0);
       if (!app.count("--jacobian")) jacobian = controller::to_string(from_file.jacobian.method);
@@ -214,6 +220,7 @@ int main(int argc, char** argv) {
                        {"t23_lag_s", cfg.controller.detector.t23_lag_s},
                        {"adapter_window_shifts", adapter.window_shifts},
                        {"adapter_k_prior_s", adapter.k_prior_s},
+                       {"adapter_k_prior_residual_s", adapter.k_prior_residual_s},
                        {"adapter_temperature_group_c", adapter.temperature_group_c},
                        {"adapter_jacobian", jacobian},
                        {"baseline_boost_s", cfg.controller.shaper.baseline_boost_s},

@@ -281,3 +281,69 @@ TEST(Adapter, ShiftsAtSeveralOilTemperaturesTellK1FromK2) {
   EXPECT_LT(grouped.worst_ms, 1.0);
   EXPECT_GT(one.worst_ms, 2 * grouped.worst_ms);
 }
+
+// Where the controller's model has the stroke geometry wrong (the clutch's x_max 10 % longer
+// than the drawing's, K1 x 0.8 and K2 x 1.22 as the plant's timing wants on the nominal
+// plant), K1 and K2 make up for it far from the calibration along the weak direction, and a
+// prior of fixed weight holds them short of it, leaving the times off: on the plant the
+// bias (e_t23 -3 ms) that kept x_max +10 % and x_free -10 % short of converging by the
+// detected times. With the prior's weight cut where it would cost the fit more than
+// k_prior_residual_s, the times fit, and runs from different starts still settle at one point.
+TEST(Adapter, TheKPriorLeavesTheTimesWithinItsResidualWhereTheStrokeIsLonger) {
+  const ClutchModelParams calib;
+  ClutchModelParams truth = calib;
+  truth.x_max_m *= 1.1; truth.k1_fill *= 0.8; truth.k2_fill *= 1.22;
+  const auto cmd = baseline_commands();
+  const Eigen::Vector2d t_true = model_event_times(cmd, 0.002, 80, truth);
+  struct Result {
+    double worst_ms = 0, mean_e23_ms = 0, k1_range = 0, k1_mid = 0;
+  };
+  auto run = [&](double residual_s, double sd23_s, double sd34_s) {
+    Result r;
+    std::vector<double> lk;
+    for (uint64_t seed = 1; seed <= (sd23_s > 0 ? 4u : 1u); ++seed)
+      for (auto [k1, k2] : {std::pair{0.5, 0.5}, {0.5, 2.0}, {2.0, 0.5}, {2.0, 2.0}}) {
+        AdapterParams p;
+        p.identify_f0 = false;
+        p.lo[2] = p.hi[2] = 1.0;  // F0 known: the geometry is the question
+        p.k_prior_residual_s = residual_s;
+        std::mt19937_64 rng(seed);
+        std::normal_distribution<double> n23(0.0, sd23_s > 0 ? sd23_s : 1), n34(0.0, sd34_s > 0 ? sd34_s : 1);
+        ClutchModelParams m = calib;
+        AdapterState a = initial_adapter_state(calib);
+        a.u = Eigen::Vector3d(k1, k2, 1.0);
+        apply_theta0(a, m);
+        for (int s = 0; s < 30; ++s) {
+          ShiftEvidence ev;
+          ev.cmd_pa = cmd;
+          const Eigen::Vector2d noise = sd23_s > 0 ? Eigen::Vector2d(n23(rng), n34(rng)) : Eigen::Vector2d::Zero();
+          ev.e = model_event_times(cmd, 0.002, 80, m) - t_true + noise;
+          a = adapter_update(a, ev, m, p);
+        }
+        const Eigen::Vector2d e = model_event_times(cmd, 0.002, 80, m) - t_true;
+        r.worst_ms = std::max(r.worst_ms, 1e3 * e.cwiseAbs().maxCoeff());
+        r.mean_e23_ms += 1e3 * e[0];
+        lk.push_back(std::log(a.u[0]));
+      }
+    const auto [lo, hi] = std::minmax_element(lk.begin(), lk.end());
+    r.mean_e23_ms /= static_cast<double>(lk.size());
+    r.k1_range = std::exp(*hi - *lo) - 1;
+    r.k1_mid = std::exp(0.5 * (*hi + *lo));
+    return r;
+  };
+  const Result fixed = run(0, 0, 0), cut = run(0.001, 0, 0), cut_noisy = run(0.001, 0.005, 0.002),
+               fixed_noisy = run(0, 0.005, 0.002);
+  std::printf("x_max +10 %% in the clutch, 4 starts, 30 shifts: fixed 5 ms/unit prior: times within %.2f ms, K1 x%.2f "
+              "(range %.0f %%) | cut to a 1 ms residual: %.2f ms, K1 x%.2f (%.0f %%)\n",
+              fixed.worst_ms, fixed.k1_mid, 100 * fixed.k1_range, cut.worst_ms, cut.k1_mid, 100 * cut.k1_range);
+  std::printf("  with the plant's scatter (t23 5 ms, t34 2 ms; 4 seeds): fixed e23 mean %.2f ms, worst %.2f, K1 range %.0f %% | "
+              "cut %.2f ms, %.2f, %.0f %%\n",
+              fixed_noisy.mean_e23_ms, fixed_noisy.worst_ms, 100 * fixed_noisy.k1_range, cut_noisy.mean_e23_ms,
+              cut_noisy.worst_ms, 100 * cut_noisy.k1_range);
+  EXPECT_GT(fixed.worst_ms, 1.2);  // the bias the fixed weight leaves
+  EXPECT_LT(cut.worst_ms, 1.0);
+  EXPECT_LT(cut.k1_range, 0.05);   // one point from every start
+  EXPECT_LT(std::abs(cut_noisy.mean_e23_ms), 0.7 * std::abs(fixed_noisy.mean_e23_ms));
+  EXPECT_LT(cut_noisy.k1_range, 0.3);
+}
+

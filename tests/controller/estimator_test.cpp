@@ -136,3 +136,32 @@ TEST(Estimator, TheT34ForecastIsTheModelsOwnUnderAHeldCommand) {
   EXPECT_EQ(model_t34_forecast_s(now, u, 80, kDt, 0.5 * (f - now.t_s), p), -1);
   EXPECT_EQ(model_t34_forecast_s(s, u, 80, kDt, 0.5, p), -1);  // at the plates already
 }
+
+// The event times are interpolated within the sub-step the piston crossed the level in, so
+// they move smoothly with the flow coefficients, which the adapter differentiates. t34 had
+// been interpolated over the whole tick although the sub-steps stop at the plates: read up
+// to 3/4 of a tick late, in jumps (second difference over a 0.1 % grid of K2 up to 1.1 ms,
+// the finite-difference Jacobian's t34 row changing by 2x with its step).
+TEST(Estimator, TheEventTimesMoveSmoothlyWithTheFlow) {
+  const ClutchModelParams calib;
+  auto times = [&](double k2_scale) {
+    ClutchModelParams p = calib;
+    p.k2_fill *= k2_scale;
+    const Trace tr = run(p, 1.2, [](double t) { return t < 0.1 ? 600e3 : t < 0.3 ? 140e3 + 1e5 * t : 160e3 + 9e5 * (t - 0.3); });
+    return std::pair{tr.s.back().t23_s, tr.s.back().t34_s};
+  };
+  double worst23_s = 0, worst34_s = 0;
+  auto prev2 = times(0.98), prev = times(0.981);
+  for (int i = 2; i <= 40; ++i) {
+    const auto now = times(0.98 + 0.001 * i);
+    ASSERT_GT(now.second, 0);
+    worst23_s = std::max(worst23_s, std::abs(now.first - 2 * prev.first + prev2.first));
+    worst34_s = std::max(worst34_s, std::abs(now.second - 2 * prev.second + prev2.second));
+    prev2 = prev;
+    prev = now;
+  }
+  std::printf("K2 x 0.98..1.02 in 0.1 %% steps: largest second difference of t23 %.4f ms, of t34 %.4f ms\n", 1e3 * worst23_s,
+              1e3 * worst34_s);
+  EXPECT_LT(worst23_s, 0.01e-3);
+  EXPECT_LT(worst34_s, 0.01e-3);
+}

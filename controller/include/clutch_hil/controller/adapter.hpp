@@ -32,7 +32,13 @@ struct AdapterParams {
   // (truth-converged 14 and 19 of 25); 1e-4 converges 25 of 25 against the truth on both.
   double damping = 1e-4;                 // lambda
   double max_step = 0.5;                 // per update, relative
-  double fd_step = 0.05;                 // finite-difference perturbation, relative
+  // Finite-difference perturbation, relative. On a shift's own commands the model's t23 can
+  // sit near a cliff: the boost ended about where the model's piston met the contact, and a
+  // model a few % slower misses the boost and crawls on at the stroke pressure. A step of
+  // 0.05 reached over it (traced, x_max +10 %: dt23/dK2 -219 ms/unit against the local
+  // -78, the 2 x 2 determinant of the wrong sign, so the step along the weak direction went
+  // the wrong way); 0.01 stays on the local slope.
+  double fd_step = 0.01;
   JacobianParams jacobian;
   double converged_s = 0.001;            // |e| below this on both: nothing to do
   int stall_updates = 3;                 // no improvement for this many: re-initialise J
@@ -67,6 +73,10 @@ struct AdapterParams {
   // against 29-122 %. Before the refinement the same weight cost convergence (x_free -10 %
   // 20/25); 10 ms/unit and more still do (x_max +10 % 19/25 at 10, 12/25 at 20).
   double k_prior_s = 0.005;
+  // The timing residual (s, the norm of the window's two mean errors after the step,
+  // linearised) the prior may leave: its weight is halved until the step is within it.
+  // 0: the fixed weight k_prior_s.
+  double k_prior_residual_s = 0.001;
   Eigen::Vector2d k_ref{0, 0};           // K1, K2 the prior pulls toward; 0: the state's calibration
   // Beyond the thesis: at one oil temperature the two times cannot tell K1 from K2 (the weak
   // direction above), but the model's K1 follows the oil's fluidity and K2 does not
