@@ -11,7 +11,9 @@
 // (f0_identification.hpp), averaged over shifts; once identified, F0 is held out of the
 // bounded least-squares step, which then moves K1 and K2 alone. Also beyond it: e is the
 // mean over a window of recent shifts, each re-evaluated at the current theta0
-// (window_shifts), and an optional prior row pulls K1, K2 toward the calibration (k_prior_s).
+// (window_shifts), and an optional prior row pulls K1, K2 toward the calibration (k_prior_s),
+// its weight cut where it would cost the fit more than k_prior_residual_s (the discrepancy
+// principle).
 #pragma once
 #include <Eigen/Dense>
 #include <vector>
@@ -73,8 +75,12 @@ struct AdapterParams {
   // against 29-122 %. Before the refinement the same weight cost convergence (x_free -10 %
   // 20/25); 10 ms/unit and more still do (x_max +10 % 19/25 at 10, 12/25 at 20).
   double k_prior_s = 0.005;
-  // The timing residual (s, the norm of the window's two mean errors after the step,
-  // linearised) the prior may leave: its weight is halved until the step is within it.
+  // What the prior may cost the fit, s: where the step with it would leave the timing
+  // errors (the window's, on the model at theta0 + step) more than this above those of the
+  // step without it, its weight is halved, up to six times, then dropped. Where the data's
+  // K1, K2 lie far from the reference along the weak direction, as where the model has the
+  // stroke geometry wrong, the fixed weight left a bias (x_max +10 %, x_free -10 %: e_t23
+  // -3 ms at 5 ms/unit; over 100 starts each 96 / 92 converged, with the cut 98 / 96).
   // 0: the fixed weight k_prior_s.
   double k_prior_residual_s = 0.001;
   Eigen::Vector2d k_ref{0, 0};           // K1, K2 the prior pulls toward; 0: the state's calibration
