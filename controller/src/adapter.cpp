@@ -266,13 +266,13 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
       trial.u += du;
       return std::sqrt(timing_cost(trial));
     };
-    if (k_prior && p.k_prior_residual_s > 0 && r.status == BvlsStatus::kOptimal &&
-        timing_residual_s(r.x) > p.k_prior_residual_s) {
+    double residual_s = k_prior && p.k_prior_residual_s > 0 && r.status == BvlsStatus::kOptimal ? timing_residual_s(r.x) : 0;
+    if (residual_s > p.k_prior_residual_s) {
       set_k_prior_rows(0);
       const BvlsResult data_alone = bvls(A, b, lo, hi);
       const double allowed_s =
           (data_alone.status == BvlsStatus::kOptimal ? timing_residual_s(data_alone.x) : 0) + p.k_prior_residual_s;
-      for (int halving = 1; r.status == BvlsStatus::kOptimal && timing_residual_s(r.x) > allowed_s; ++halving) {
+      for (int halving = 1; residual_s > allowed_s; ++halving) {
         if (halving > kPriorHalvings) {
           k_prior_w = 0;
           r = data_alone;
@@ -281,6 +281,8 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
         k_prior_w *= 0.5;
         set_k_prior_rows(k_prior_w);
         r = bvls(A, b, lo, hi);
+        if (r.status != BvlsStatus::kOptimal) break;
+        residual_s = timing_residual_s(r.x);
       }
     }
     if (r.status == BvlsStatus::kOptimal) {

@@ -80,7 +80,8 @@ struct AdapterParams {
   // step without it, its weight is halved, up to six times, then dropped. Where the data's
   // K1, K2 lie far from the reference along the weak direction, as where the model has the
   // stroke geometry wrong, the fixed weight left a bias (x_max +10 %, x_free -10 %: e_t23
-  // -3 ms at 5 ms/unit; over 100 starts each 96 / 92 converged, with the cut 98 / 96).
+  // -3 ms at 5 ms/unit; over 100 starts each 96 / 92 converged, 98 / 96 with the cut, the
+  // 1 % fd_step and the estimator's t34 read in its sub-step together).
   // 0: the fixed weight k_prior_s.
   double k_prior_residual_s = 0.001;
   Eigen::Vector2d k_ref{0, 0};           // K1, K2 the prior pulls toward; 0: the state's calibration
