@@ -227,6 +227,10 @@ def summarise(results: list[dict]) -> dict:
         settled_k = {k: [median([s[k] for s in sh]) for sh in settled] for k in ("k1", "k2")}
         wander = {k: [max(s[k] for s in sh) / min(s[k] for s in sh) - 1 for sh in settled] for k in ("k1", "k2")}
         f0_err = [abs(r["shifts"][-1]["f0_n"] - r["plant_f0_n"]) / r["plant_f0_n"] for r in ad if r["shifts"]]
+        # The Region-2 stroke the adapter settled on against the plant's (runs from before
+        # it was adapted have no "stroke_m").
+        stroke_err = [median([s["stroke_m"] for s in sh]) / r["plant_stroke_m"] - 1
+                      for r, sh in zip(conv, settled) if "plant_stroke_m" in r and all("stroke_m" in s for s in sh)]
         det23 = [abs(s["det_err_t23_s"]) for r in ad for s in r["shifts"] if s["det_err_t23_s"] is not None]
         det34 = [abs(s["det_err_t34_s"]) for r in ad for s in r["shifts"] if s["det_err_t34_s"] is not None]
         # The off-going clutch's breakaway after the true t34 (campaign_run's tie_up_s; None
@@ -321,6 +325,8 @@ def summarise(results: list[dict]) -> dict:
             "converged_against_truth": len(conv_truth),
             "shifts_to_converge": {"median": median(n_conv), "max": max(n_conv) if n_conv else None},
             "f0_error": {"median": median(f0_err), "max": max(f0_err) if f0_err else None},
+            "settled_stroke_error": {"median": median(stroke_err), "min": min(stroke_err) if stroke_err else None,
+                                     "max": max(stroke_err) if stroke_err else None},
             "converged_k1_spread": (max(k1) / min(k1) - 1) if len(k1) > 1 else None,
             "converged_k2_spread": (max(k2) / min(k2) - 1) if len(k2) > 1 else None,
             "converged_flow_spread": (max(flow) / min(flow) - 1) if len(flow) > 1 else None,
@@ -468,17 +474,22 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float | None,
         if runs:
             c = sum(p["converged"] for p in group)
             lines.append(f"\n{label}: {c}/{runs} converged ({100.0 * c / runs:.0f} %; thesis {100 * THESIS[label]:.0f} %)")
-    lines += ["", "## K1 and K2 across initial conditions", "",
-              f"A converged run's settled K1 / K2 is its median over its last {LEARNED_SHIFTS} shifts. 'Across runs' "
+    lines += ["", "## K1, K2 and the stroke L2 across initial conditions", "",
+              f"A converged run's settled K1 / K2 / L2 is its median over its last {LEARNED_SHIFTS} shifts. 'Across runs' "
               "is Q3 / Q1 - 1 of the settled values over the converged runs; 'in a run' the median over runs of one "
               "run's own max / min - 1 over those shifts (the adapter's wander about where it settled), the scale "
-              "the runs' differences compare with.", "",
-              "| plant | K1 across runs | K1 in a run | K2 across runs | K2 in a run |", "|---|---|---|---|---|"]
+              "the runs' differences compare with. 'L2 vs plant' is the settled Region-2 stroke (x_max - x_free) "
+              "against the plant's: median (min .. max) over the converged runs.", "",
+              "| plant | K1 across runs | K1 in a run | K2 across runs | K2 in a run | L2 vs plant |",
+              "|---|---|---|---|---|---|"]
     for name, p in summary.items():
         st = p.get("settled")
+        se = p.get("settled_stroke_error") or {}
+        stroke = (f"{fmt(se['median'], 100, '+.1f')} % ({fmt(se['min'], 100, '+.1f')} .. {fmt(se['max'], 100, '+.1f')})"
+                  if se.get("median") is not None else "-")
         if st:
             lines.append(f"| {name} | {fmt(st['k1']['across_runs_iqr'], 100)} % | {fmt(st['k1']['in_a_run_median'], 100)} % | "
-                         f"{fmt(st['k2']['across_runs_iqr'], 100)} % | {fmt(st['k2']['in_a_run_median'], 100)} % |")
+                         f"{fmt(st['k2']['across_runs_iqr'], 100)} % | {fmt(st['k2']['in_a_run_median'], 100)} % | {stroke} |")
     lines += ["", "## Detection against the plant's truth", "",
               f"'t23 late' counts the adaptive shifts whose t23 was read more than {1e3 * LATE_T23_S:.0f} ms off the "
               "truth (a missed contact); 'fills overdue' those whose stroke stage outwaited its bound and took the "

@@ -160,23 +160,24 @@ def main():
         sys.exit(f"hil_report: no shift summaries in the LCM log(s) of {run}")
     lines = [f"# HIL run {os.path.basename(os.path.abspath(run))}", ""]
     # Per shift
-    header = f"{'shift':>5} {'ok':>3} {'e_t23 ms':>9} {'e_t34 ms':>9} {'K1':>9} {'K2':>9} {'F0 N':>7} {'P_s kPa':>8} " \
+    header = f"{'shift':>5} {'ok':>3} {'e_t23 ms':>9} {'e_t34 ms':>9} {'K1':>9} {'K2':>9} {'F0 N':>7} {'L2 mm':>6} {'P_s kPa':>8} " \
              f"{'fill':>7} {'drive kPa':>9} {'torque ph':>9} {'shift s':>8} {'dip Nm':>7} {'peak Nm':>8} {'flare':>6} {'E J':>6}"
     print(header)
     # 'torque phase': 'plates' where it ran on to the plates (the turbine torque above
     # Region 3's ceiling, controller loops.torque_phase_to_plates), else on its clock.
-    table = ["| shift | ok | e_t23 ms | e_t34 ms | K1 | K2 | F0 N | P_s kPa | fill | Region-3 drive kPa | torque phase "
+    # L2: the Region-2 stroke x_max - x_free the model uses (adapted with K1, K2).
+    table = ["| shift | ok | e_t23 ms | e_t34 ms | K1 | K2 | F0 N | L2 mm | P_s kPa | fill | Region-3 drive kPa | torque phase "
              "| shift s | dip N m | peak N m | flare rad/s | energy J |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in sums:
         # 'overdue': the stroke stage outwaited its bound and the approach ended the fill.
         row = (s.shift_index, "no" if s.aborted else "yes", s.e_t23_s * 1e3, s.e_t34_s * 1e3, s.k1, s.k2, s.f0_n,
-               s.stroke_pressure_pa / 1e3, "overdue" if s.fill_overdue else "", s.region3_drive_pa / 1e3,
+               s.stroke_m * 1e3, s.stroke_pressure_pa / 1e3, "overdue" if s.fill_overdue else "", s.region3_drive_pa / 1e3,
                "plates" if s.torque_phase_to_plates else "clock", s.shift_time_s, s.torque_dip_nm, s.torque_peak_nm,
                s.turbine_flare_radps, s.clutch_energy_j)
-        print(f"{row[0]:5d} {row[1]:>3} {row[2]:9.1f} {row[3]:9.1f} {row[4]:9.3g} {row[5]:9.3g} {row[6]:7.0f} {row[7]:8.1f} "
-              f"{row[8]:>7} {row[9]:9.0f} {row[10]:>9} {row[11]:8.3f} {row[12]:7.1f} {row[13]:8.1f} {row[14]:6.1f} "
-              f"{row[15]:6.0f}")
+        print(f"{row[0]:5d} {row[1]:>3} {row[2]:9.1f} {row[3]:9.1f} {row[4]:9.3g} {row[5]:9.3g} {row[6]:7.0f} {row[7]:6.3f} "
+              f"{row[8]:8.1f} {row[9]:>7} {row[10]:9.0f} {row[11]:>9} {row[12]:8.3f} {row[13]:7.1f} {row[14]:8.1f} "
+              f"{row[15]:6.1f} {row[16]:6.0f}")
         table.append("| " + " | ".join(f"{v:.3g}" if isinstance(v, float) else str(v) for v in row) + " |")
     lines += ["## Shifts", ""] + table + [""]
     # Figures
@@ -198,7 +199,11 @@ def main():
     ax1.set_ylabel("K2")
     ax[2].plot(n, [s.f0_n for s in sums], "o-", label="F0, N")
     ax[2].plot(n, [s.stroke_pressure_pa / 1e3 for s in sums], "s-", label="P_s, kPa")
-    ax[2].legend()
+    ax2 = ax[2].twinx()
+    ax2.plot(n, [s.stroke_m * 1e3 for s in sums], "^-", color="tab:green", label="L2, mm")
+    ax2.set_ylabel("L2, mm")
+    ax[2].legend(loc="upper left")
+    ax2.legend(loc="upper right")
     ax[2].set_xlabel("shift")
     fig.tight_layout()
     fig.savefig(os.path.join(run, "learning.png"), dpi=90)

@@ -36,9 +36,11 @@ def test_hil_demo_writes_a_run_folder_with_a_report(tmp_path):
     assert header.startswith("utime,sim_time_us,") and "onc_chamber_pa" in header
     report = (out / "report.md").read_text()
     assert "| shift |" in report and "## Bus" in report and "0x111" in report
-    assert "| P_s kPa | fill | Region-3 drive kPa | torque phase |" in report  # 'overdue' where the approach ended the fill
+    # 'overdue' where the approach ended the fill; L2 the Region-2 stroke the model uses (adapted)
+    assert "| F0 N | L2 mm | P_s kPa | fill | Region-3 drive kPa | torque phase |" in report
     rows = [l for l in report.splitlines() if l.startswith("| ") and l.split(" | ")[1] in ("yes", "no")]
-    assert rows and all(l.split(" | ")[10] == "clock" for l in rows)  # 25 % pedal: under Region 3's ceiling's margin
+    assert rows and all(l.split(" | ")[11] == "clock" for l in rows)  # 25 % pedal: under Region 3's ceiling's margin
+    assert all(1.0 < float(l.split(" | ")[7]) < 2.0 for l in rows)  # L2, mm: 1.4 drawn, within its bounds
     # The bus log is can-utils text that the project's decoder reads without a rejection.
     dec = subprocess.run([str(BUILD / "protocol" / "chil-proto"), "decode", str(out / "candump.log")], capture_output=True,
                          text=True, timeout=120)

@@ -56,7 +56,7 @@ struct ClosedLoopResult {
 ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg);
 
 // The learning the controller binary does after each shift (learning.hpp): theta1 (stroke
-// pressure) and, every n shifts, theta0 (K1, K2, F0) through the adapter. The adapter state
+// pressure) and, every n shifts, theta0 (K1, K2, F0, L2) through the adapter. The adapter state
 // lives in the returned hook; `log` (if given) receives it after each update.
 // With `store` (a learned-state file) the state is saved after every shift as the binary
 // does, and after the shifts listed in `restart_after` (their indices) the learning restarts

@@ -9,7 +9,7 @@ namespace clutch_hil::controller {
 
 AdapterState initial_adapter_state(const ClutchModelParams& c) {
   AdapterState a;
-  a.calibration = Eigen::Vector3d(c.k1_fill, c.k2_fill, c.f0_n);
+  a.calibration = Theta0(c.k1_fill, c.k2_fill, c.f0_n, c.x_max_m - c.x_free_m);
   return a;
 }
 
@@ -17,6 +17,7 @@ void apply_theta0(const AdapterState& a, ClutchModelParams& m) {
   m.k1_fill = a.calibration[0] * a.u[0];
   m.k2_fill = a.calibration[1] * a.u[1];
   m.f0_n = a.calibration[2] * a.u[2];
+  m.x_max_m = m.x_free_m + a.calibration[3] * a.u[3];
 }
 
 Eigen::Vector2d model_event_times(const std::vector<double>& cmd, double dt, double temp, const ClutchModelParams& m) {
@@ -34,10 +35,10 @@ Eigen::Vector2d model_event_times(const std::vector<double>& cmd, double dt, dou
   return {t23, t34};
 }
 
-Eigen::Matrix<double, 2, 3> finite_difference_jacobian(const std::vector<double>& cmd, double dt, double temp,
-                                                       const AdapterState& a, const ClutchModelParams& m, double step) {
-  Eigen::Matrix<double, 2, 3> j;
-  for (int i = 0; i < 3; ++i) {
+Theta0Jacobian finite_difference_jacobian(const std::vector<double>& cmd, double dt, double temp, const AdapterState& a,
+                                          const ClutchModelParams& m, double step, bool with_stroke) {
+  Theta0Jacobian j = Theta0Jacobian::Zero();
+  for (int i = 0; i < (with_stroke ? kTheta0Size : 3); ++i) {
     // Central differences; a wider step where the model barely reacts (a flat region).
     for (double h = step; h <= 0.4; h *= 2) {
       AdapterState plus = a, minus = a;
@@ -94,16 +95,16 @@ std::vector<std::vector<size_t>> temperature_groups(const std::vector<WindowShif
 // shifts' finite-difference Jacobians, both scaled by sqrt(its share of the window), so
 // that the stacked squared norm is the share-weighted sum of the groups' squared errors.
 struct GroupRows {
-  Eigen::Matrix<double, 2, 3> j;
+  Theta0Jacobian j;
   Eigen::Vector2d e;
 };
 GroupRows group_rows(const std::vector<WindowShift>& w, const std::vector<size_t>& g, const AdapterState& a,
-                     const ClutchModelParams& m, double fd_step) {
-  GroupRows r{Eigen::Matrix<double, 2, 3>::Zero(), Eigen::Vector2d::Zero()};
+                     const ClutchModelParams& m, double fd_step, bool with_stroke) {
+  GroupRows r{Theta0Jacobian::Zero(), Eigen::Vector2d::Zero()};
   const ClutchModelParams mt = with_theta0(a, m);
   for (size_t i : g) {
     r.e += model_event_times(w[i].cmd_pa, w[i].dt_s, w[i].oil_temp_c, mt) - w[i].t_detected_s;
-    r.j += finite_difference_jacobian(w[i].cmd_pa, w[i].dt_s, w[i].oil_temp_c, a, m, fd_step);
+    r.j += finite_difference_jacobian(w[i].cmd_pa, w[i].dt_s, w[i].oil_temp_c, a, m, fd_step, with_stroke);
   }
   const double n = static_cast<double>(g.size());
   const double weight = std::sqrt(n / static_cast<double>(w.size()));
@@ -159,7 +160,8 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
 
   const double err = e.cwiseAbs().maxCoeff();
   if (!a.jacobian_ready) {
-    a.jac = init_jacobian(finite_difference_jacobian(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, a, m, p.fd_step), p.jacobian);
+    a.jac = init_jacobian(finite_difference_jacobian(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, a, m, p.fd_step, p.adapt_stroke),
+                          p.jacobian);
     a.jacobian_ready = true;
   } else if (a.has_prev) {
     a.jac = update_jacobian(a.jac, a.u - a.u_prev, e - a.e_prev, p.jacobian);
@@ -169,7 +171,8 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
     a.best_error_s = err;
     a.stalled = 0;
   } else if (++a.stalled >= p.stall_updates) {
-    a.jac = init_jacobian(finite_difference_jacobian(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, a, m, p.fd_step), p.jacobian);
+    a.jac = init_jacobian(finite_difference_jacobian(ev.cmd_pa, ev.dt_s, ev.oil_temp_c, a, m, p.fd_step, p.adapt_stroke),
+                          p.jacobian);
     a.stalled = 0;
     a.best_error_s = err;
     ++a.resets;
@@ -203,11 +206,12 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
     const auto groups = windowed ? temperature_groups(a.window, p.temperature_group_c) : std::vector<std::vector<size_t>>{};
     const bool grouped = groups.size() >= 2;
     const Eigen::Index timing = grouped ? static_cast<Eigen::Index>(2 * groups.size()) : 2;
-    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(timing + 3 + (prior ? 1 : 0) + (k_prior ? 2 : 0), 3);
+    constexpr Eigen::Index n = kTheta0Size;
+    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(timing + n + (prior ? 1 : 0) + (k_prior ? 2 : 0), n);
     Eigen::VectorXd b = Eigen::VectorXd::Zero(A.rows());
     if (grouped) {
       for (size_t k = 0; k < groups.size(); ++k) {
-        const GroupRows g = group_rows(a.window, groups[k], a, m, p.fd_step);
+        const GroupRows g = group_rows(a.window, groups[k], a, m, p.fd_step, p.adapt_stroke);
         A.middleRows(static_cast<Eigen::Index>(2 * k), 2) = g.j;
         b.segment(static_cast<Eigen::Index>(2 * k), 2) = -g.e;
       }
@@ -215,7 +219,7 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
       A.topRows(2) = a.jac.j;
       b.head(2) = -e;
     }
-    A.middleRows(timing, 3) = std::sqrt(p.damping) * Eigen::Matrix3d::Identity();
+    A.middleRows(timing, n) = std::sqrt(p.damping) * Eigen::MatrixXd::Identity(n, n);
     // k_prior_w * log(K (u + du) / K_ref), linearised in du.
     auto set_k_prior_rows = [&](double w) {
       const Eigen::Index r0 = A.rows() - 2;
@@ -229,15 +233,16 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
     // The identified F0 as a third measurement: a row weighing its relative error against
     // the timing errors (f0_prior_s seconds per unit).
     if (prior) {
-      A(timing + 3, 2) = p.f0_prior_s;
-      b[timing + 3] = -p.f0_prior_s * (a.u[2] - a.f0_identified_u);
+      A(timing + n, 2) = p.f0_prior_s;
+      b[timing + n] = -p.f0_prior_s * (a.u[2] - a.f0_identified_u);
     }
-    Eigen::VectorXd lo(3), hi(3);
-    for (int i = 0; i < 3; ++i) {
+    Eigen::VectorXd lo(n), hi(n);
+    for (int i = 0; i < n; ++i) {
       lo[i] = std::max(p.lo[i] - a.u[i], -p.max_step);
       hi[i] = std::min(p.hi[i] - a.u[i], p.max_step);
     }
     if (identified && !prior) lo[2] = hi[2] = 0;
+    if (!p.adapt_stroke) lo[3] = hi[3] = 0;
     // The timing errors' squared norm at theta0 s, on the model: the window's (by group), or
     // this shift's (its detected times are t_model(u) - e).
     const Eigen::Vector2d t_meas =
@@ -289,7 +294,7 @@ AdapterState adapter_update(const AdapterState& a0, const ShiftEvidence& ev, Clu
       // Safeguard beyond the thesis: the model is cheap, so the step is checked on it. The
       // detected times of this shift are t = t_model(u) - e; a step whose model times are
       // further from them than now is halved (a backtracking line search).
-      Eigen::Vector3d step = r.x;
+      Theta0 step = r.x;
       if (p.line_search && !ev.cmd_pa.empty()) {
         // The objective the step minimises, without its damping: the timing errors and the
         // K prior.

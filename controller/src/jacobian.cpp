@@ -12,31 +12,31 @@ std::optional<JacobianMethod> jacobian_method_named(std::string_view name) {
   return std::nullopt;
 }
 
-JacobianState init_jacobian(const Eigen::Matrix<double, 2, 3>& j0, const JacobianParams& p) {
+JacobianState init_jacobian(const Theta0Jacobian& j0, const JacobianParams& p) {
   JacobianState s;
   s.j = j0;
-  for (auto& m : s.p) m = Eigen::Matrix3d::Identity() * p.p0;
+  for (auto& m : s.p) m = Theta0Covariance::Identity() * p.p0;
   return s;
 }
 
-JacobianState update_jacobian(const JacobianState& s, const Eigen::Vector3d& du, const Eigen::Vector2d& de,
+JacobianState update_jacobian(const JacobianState& s, const Theta0& du, const Eigen::Vector2d& de,
                               const JacobianParams& p) {
   JacobianState n = s;
   if (du.norm() < p.min_step) return n;
   for (int row = 0; row < 2; ++row) {
-    const Eigen::RowVector3d jr = s.j.row(row);
+    const Eigen::Matrix<double, 1, kTheta0Size> jr = s.j.row(row);
     const double innovation = de[row] - jr.dot(du);
-    const Eigen::Matrix3d& pm = s.p[row];
+    const Theta0Covariance& pm = s.p[row];
     switch (p.method) {
       case JacobianMethod::kKalman: {
-        const Eigen::Vector3d pdu = pm * du;
+        const Theta0 pdu = pm * du;
         const double denom = p.r_noise + du.dot(pdu);
         n.j.row(row) = jr + (pdu * (innovation / denom)).transpose();
-        n.p[row] = pm - pdu * pdu.transpose() / denom + Eigen::Matrix3d(p.q_drift.asDiagonal());
+        n.p[row] = pm - pdu * pdu.transpose() / denom + Theta0Covariance(p.q_drift.asDiagonal());
         break;
       }
       case JacobianMethod::kRls: {
-        const Eigen::Vector3d pdu = pm * du;
+        const Theta0 pdu = pm * du;
         const double denom = p.lambda + du.dot(pdu);
         n.j.row(row) = jr + (pdu * (innovation / denom)).transpose();
         n.p[row] = (pm - pdu * pdu.transpose() / denom) / p.lambda;

@@ -22,7 +22,7 @@ std::optional<ShiftEvidence> learn_from_shift(ControllerState& s, ControllerPara
   if (!adapt_theta0 || !p.shaper.adaptive || m.aborted || m.t23_s < 0 || m.t34_s < 0 || m.t23_hat_s < 0 || m.t34_hat_s < 0)
     return std::nullopt;
   const ShiftEvidence ev = shift_evidence(m, p.dt_s);
-  const Eigen::Vector3d before = a.u;
+  const Theta0 before = a.u;
   a = adapter_update(a, ev, p.model, ap);
   if (a.u != before && p.shaper.learn_p_s) s.theta1 = follow_theta0(s.theta1, s.p_s_samples, p.model);
   return ev;
@@ -34,6 +34,7 @@ LearnedState learned_state_of(const ControllerParams& p, const ControllerState& 
   l.k1 = p.model.k1_fill;
   l.k2 = p.model.k2_fill;
   l.f0_n = p.model.f0_n;
+  l.stroke_m = p.model.x_max_m - p.model.x_free_m;
   l.eps_s_pa = s.theta1.eps_s_pa;
   l.p_s_pa = s.theta1.p_s_pa;
   l.s2_paps = s.theta1.s2_paps;
@@ -75,7 +76,12 @@ std::string apply_learned_state(const LearnedState& l, ControllerParams& p, Cont
   s.theta1.boost_cap_s = l.boost_cap_s;
   s.theta1.region3_drive_cells = l.region3_drive_cells;
   s.contact_samples_s = l.contact_samples_s;
-  const bool same_calibration = l.adapter && l.adapter->calibration == a.calibration;
+  // A file from before version 3 holds no L2 (stroke_m 0, its calibration's 0): L2 starts
+  // at this calibration's, and the Jacobian, which has no column for it, is learned afresh
+  // from the model at the next update.
+  const bool has_stroke = l.stroke_m > 0;
+  const bool same_calibration = l.adapter && l.adapter->calibration.head<3>() == a.calibration.head<3>() &&
+                                (!has_stroke || l.adapter->calibration[3] == a.calibration[3]);
   std::string note;
   if (same_calibration) {
     const AdapterMemory& mem = *l.adapter;
@@ -99,24 +105,28 @@ std::string apply_learned_state(const LearnedState& l, ControllerParams& p, Cont
     a.active = mem.active;
     a.window = mem.window;
     note = fmt::format("adapter memory restored ({} shifts in its window, {} updates)", a.window.size(), a.updates);
+    if (!has_stroke) {
+      a.jacobian_ready = false;
+      note += "; a file without the stroke length L2: L2 from the calibration, the Jacobian re-learned from the model";
+    }
   } else {
-    a.u = Eigen::Vector3d(l.k1 / a.calibration[0], l.k2 / a.calibration[1], l.f0_n / a.calibration[2]);
+    a.u = Theta0(l.k1 / a.calibration[0], l.k2 / a.calibration[1], l.f0_n / a.calibration[2],
+                 has_stroke ? l.stroke_m / a.calibration[3] : 1.0);
     // A stored F0 learned from shifts is where the inertia phase's average stood: the next
     // shifts' values join it rather than replace it.
     if (l.shifts > 0) {
       a.f0_identified = true;
       a.f0_identified_u = a.u[2];
     }
-    if (l.jacobian.cwiseAbs().maxCoeff() > 0) {
+    if (has_stroke && l.jacobian.cwiseAbs().maxCoeff() > 0) {
       // J is in seconds per unit of theta0 / calibration: per unit of another calibration
       // its columns scale by new / old (and each row's covariance with them).
-      const Eigen::Vector3d c = l.adapter ? Eigen::Vector3d(a.calibration.cwiseQuotient(l.adapter->calibration))
-                                          : Eigen::Vector3d::Ones();
+      const Theta0 c = l.adapter ? Theta0(a.calibration.cwiseQuotient(l.adapter->calibration)) : Theta0::Ones();
       a.jac.j = l.jacobian * c.asDiagonal();
       for (int r = 0; r < 2; ++r) a.jac.p[r] = c.asDiagonal() * l.covariance[r] * c.asDiagonal();
       a.jacobian_ready = true;
     }
-    note = l.adapter ? "the calibration of K1, K2, F0 changed since the file was written: the adapter's window and "
+    note = l.adapter ? "the calibration of K1, K2, F0, L2 changed since the file was written: the adapter's window and "
                        "schedule start empty"
                      : "a version-1 file: the adapter's window and schedule start empty";
   }

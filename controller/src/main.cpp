@@ -57,7 +57,7 @@ int main(int argc, char** argv) {
   app.add_flag("--lockstep", lockstep,
                "the plant waits for each answer: time is the plant's alone (frame ages judged in plant time, no "
                "wall-clock watchdog); also for replaying a lockstep run's log");
-  app.add_flag("--no-adapt", no_adapt, "keep theta0 (K1, K2, F0) fixed; theta1 still learns");
+  app.add_flag("--no-adapt", no_adapt, "keep theta0 (K1, K2, F0, L2) fixed; theta1 still learns");
   // The adapter's settings come from [adapter] in --config; these flags, when given, win.
   ctl::AdapterParams adapt;
   int adapt_window = adapt.window_shifts;
@@ -209,7 +209,7 @@ int main(int argc, char** argv) {
         // theta1 from every shift; theta0 every n shifts, from shifts where both times were detected.
         // What the adaptation record compares (not a copy of the state: its window holds the
         // last shifts' command histories).
-        const Eigen::Vector3d u_before = adapter.u;
+        const ctl::Theta0 u_before = adapter.u;
         const int updates_before = adapter.updates, resets_before = adapter.resets;
         const std::optional<ctl::ShiftEvidence> used = ctl::learn_from_shift(state, params, adapter, adapt, !no_adapt);
         ++learned_shifts;
@@ -223,7 +223,7 @@ int main(int argc, char** argv) {
             rec.shift_index = m.index;
             rec.e[0] = ev.e[0];
             rec.e[1] = ev.e[1];
-            for (int i = 0; i < 3; ++i) {
+            for (int i = 0; i < ctl::kTheta0Size; ++i) {
               rec.theta_before[i] = u_before[i] * adapter.calibration[i];
               rec.theta_after[i] = adapter.u[i] * adapter.calibration[i];
               rec.active_bounds[i] = static_cast<int8_t>(adapter.active[i]);
@@ -235,13 +235,14 @@ int main(int argc, char** argv) {
           }
         }
         fmt::print("shift {:3d}: {} t23 model {:+.3f} / detected {:+.3f} s, t34 model {:+.3f} / detected {:+.3f} s, "
-                   "shift {:.3f} s, P_s {:.1f} kPa{}, Region-3 drive {}{}, K1 {:.3g}, K2 {:.3g}, F0 {:.0f} N, dip {:.0f} N m, "
+                   "shift {:.3f} s, P_s {:.1f} kPa{}, Region-3 drive {}{}, K1 {:.3g}, K2 {:.3g}, F0 {:.0f} N, L2 {:.3f} mm, dip {:.0f} N m, "
                    "peak {:.0f} N m, flare {:.1f} rad/s{}\n",
                    m.index, m.aborted ? "ABORTED" : "ok", m.t23_hat_s, m.t23_s, m.t34_hat_s, m.t34_s, m.shift_time_s,
                    state.theta1.p_s_pa / 1e3, m.fill_overdue ? " (fill overdue: approach)" : "",
                    m.region3_driven ? fmt::format("{:.0f} kPa", m.region3_drive_margin_pa / 1e3) : std::string("off"),
                    m.torque_phase_to_plates ? ", torque phase to the plates" : "",
                    params.model.k1_fill, params.model.k2_fill, params.model.f0_n,
+                   1e3 * (params.model.x_max_m - params.model.x_free_m),
                    m.torque_dip_nm, m.torque_peak_nm, m.turbine_flare_radps, m.aborted ? " (" + m.abort_reason + ")" : "");
         std::fflush(stdout);
         if (lcm) {
@@ -266,6 +267,7 @@ int main(int argc, char** argv) {
           sm.k1 = params.model.k1_fill;
           sm.k2 = params.model.k2_fill;
           sm.f0_n = params.model.f0_n;
+          sm.stroke_m = params.model.x_max_m - params.model.x_free_m;
           lcm->publish("SHIFT_SUMMARY", &sm);
         }
         if (writer) writer->submit(ctl::learned_state_of(params, state, adapter, learned_shifts, version));

@@ -117,6 +117,14 @@ json vec_json(const Eigen::Matrix<double, N, 1>& v) {
 constexpr size_t kMaxWindow = 256, kMaxCommands = 100000, kMaxPending = 256;
 constexpr double kMaxCommandPa = 1e8;
 
+// theta0's vectors: 4 entries from version 3 on, 3 before it (the fourth is then `fill`).
+Theta0 theta0_of(const Block& b, const std::string& key, int version, double fill) {
+  if (version >= 3) return b.vec<kTheta0Size>(key);
+  Theta0 v;
+  v << b.vec<3>(key), fill;
+  return v;
+}
+
 json adapter_json(const AdapterMemory& m) {
   json pending = json::array();
   for (const auto& e : m.pending) pending.push_back(vec_json<2>(e));
@@ -124,9 +132,11 @@ json adapter_json(const AdapterMemory& m) {
   for (const auto& w : m.window)
     window.push_back(json{{"cmd_pa", w.cmd_pa}, {"t_detected_s", vec_json<2>(w.t_detected_s)}, {"dt_s", w.dt_s},
                           {"oil_temp_c", w.oil_temp_c}});
-  return json{{"calibration", vec_json<3>(m.calibration)},
-              {"u", vec_json<3>(m.u)},
-              {"u_prev", vec_json<3>(m.u_prev)},
+  json active = json::array();
+  for (int i = 0; i < kTheta0Size; ++i) active.push_back(m.active[i]);
+  return json{{"calibration", vec_json<kTheta0Size>(m.calibration)},
+              {"u", vec_json<kTheta0Size>(m.u)},
+              {"u_prev", vec_json<kTheta0Size>(m.u_prev)},
               {"e_prev_s", vec_json<2>(m.e_prev)},
               {"has_prev", m.has_prev},
               {"jacobian_ready", m.jacobian_ready},
@@ -139,18 +149,21 @@ json adapter_json(const AdapterMemory& m) {
               {"gain_origin", m.gain_origin},
               {"best_error_s", m.best_error_s},
               {"pending_s", pending},
-              {"active", json::array({m.active[0], m.active[1], m.active[2]})},
+              {"active", active},
               {"window", window}};
 }
 
-AdapterMemory read_adapter(const json& j) {
+AdapterMemory read_adapter(const json& j, int version) {
   if (!j.is_object()) throw std::invalid_argument("'adapter' must be an object");
   const Block b{j, "adapter"};
   AdapterMemory m;
-  m.calibration = b.vec<3>("calibration");
-  if ((m.calibration.array() <= 0).any()) throw std::invalid_argument("'adapter.calibration' must be positive");
-  m.u = b.vec<3>("u");
-  m.u_prev = b.vec<3>("u_prev");
+  // Before version 3 the calibration's L2 is not known here: 0 (as it stays if such a state
+  // is saved again), and u's is 1 (at it).
+  m.calibration = theta0_of(b, "calibration", version, 0);
+  if ((m.calibration.head<3>().array() <= 0).any() || m.calibration[3] < 0)
+    throw std::invalid_argument("'adapter.calibration' must be positive (its L2 0 for not known)");
+  m.u = theta0_of(b, "u", version, 1);
+  m.u_prev = theta0_of(b, "u_prev", version, 1);
   if ((m.u.array() <= 0).any() || (m.u_prev.array() <= 0).any())
     throw std::invalid_argument("'adapter.u' and 'adapter.u_prev' must be positive");
   m.e_prev = b.vec<2>("e_prev_s");
@@ -169,12 +182,13 @@ AdapterMemory read_adapter(const json& j) {
   const json& pending = b.array("pending_s", kMaxPending);
   for (size_t k = 0; k < pending.size(); ++k) m.pending.push_back(vec_of<2>(pending[k], fmt::format("adapter.pending_s[{}]", k)));
   const json& act = b.at("active");
-  if (!act.is_array() || act.size() != 3) throw std::invalid_argument("'adapter.active' must hold 3 of -1, 0, 1");
-  for (int i = 0; i < 3; ++i) {
-    const json& v = act[static_cast<size_t>(i)];
-    if (!v.is_number_integer() || v.get<int>() < -1 || v.get<int>() > 1)
-      throw std::invalid_argument("'adapter.active' must hold 3 of -1, 0, 1");
-    m.active[i] = v.get<int>();
+  const size_t n_active = version >= 3 ? kTheta0Size : 3;
+  const std::string bad_active = fmt::format("'adapter.active' must hold {} of -1, 0, 1", n_active);
+  if (!act.is_array() || act.size() != n_active) throw std::invalid_argument(bad_active);
+  for (size_t i = 0; i < n_active; ++i) {
+    const json& v = act[i];
+    if (!v.is_number_integer() || v.get<int>() < -1 || v.get<int>() > 1) throw std::invalid_argument(bad_active);
+    m.active[static_cast<Eigen::Index>(i)] = v.get<int>();
   }
   const json& window = b.array("window", kMaxWindow);
   for (size_t k = 0; k < window.size(); ++k) {
@@ -265,6 +279,7 @@ json state_json(const LearnedState& s) {
   json j{{"k1", s.k1},
               {"k2", s.k2},
               {"f0_n", s.f0_n},
+              {"stroke_m", s.stroke_m},
               {"eps_s_pa", s.eps_s_pa},
               {"p_s_pa", s.p_s_pa},
               {"s2_paps", s.s2_paps},
@@ -304,7 +319,7 @@ bool AdapterMemory::operator==(const AdapterMemory& o) const {
 }
 
 bool LearnedState::operator==(const LearnedState& o) const {
-  return adapter == o.adapter && k1 == o.k1 && k2 == o.k2 && f0_n == o.f0_n && eps_s_pa == o.eps_s_pa && p_s_pa == o.p_s_pa &&
+  return adapter == o.adapter && k1 == o.k1 && k2 == o.k2 && f0_n == o.f0_n && stroke_m == o.stroke_m && eps_s_pa == o.eps_s_pa && p_s_pa == o.p_s_pa &&
          s2_paps == o.s2_paps && p_s_samples_pa == o.p_s_samples_pa && boost_cap_s == o.boost_cap_s &&
          contact_samples_s == o.contact_samples_s && region3_drive_cells == o.region3_drive_cells &&
          jacobian == o.jacobian &&
@@ -368,6 +383,12 @@ LoadResult parse_learned_state(const std::string& text, const std::string& sourc
     s.k1 = positive(st, "k1");
     s.k2 = positive(st, "k2");
     s.f0_n = positive(st, "f0_n");
+    if (version >= 3) {
+      // 0: not known (a state read from an older file and saved again).
+      s.stroke_m = st.at("stroke_m").get<double>();
+      if (!(s.stroke_m >= 0 && s.stroke_m < 0.1))
+        throw std::invalid_argument(fmt::format("'stroke_m' must be a length within [0, 0.1) m, 0 for not known (got {})", s.stroke_m));
+    }
     s.eps_s_pa = positive(st, "eps_s_pa");
     s.p_s_pa = positive(st, "p_s_pa");
     s.s2_paps = st.at("s2_paps").get<double>();
@@ -384,17 +405,30 @@ LoadResult parse_learned_state(const std::string& text, const std::string& sourc
       for (double v : s.contact_samples_s)
         if (!std::isfinite(v) || v <= 0 || v > 10) throw std::invalid_argument("'contact_samples_s' must hold times within (0, 10] s");
     }
-    read_matrix(st.at("jacobian"), s.jacobian, "jacobian");
     const json& cov = st.at("covariance");
-    if (!cov.is_array() || cov.size() != 2) throw std::invalid_argument("'covariance' must hold two 3x3 matrices");
-    read_matrix(cov[0], s.covariance[0], "covariance[0]");
-    read_matrix(cov[1], s.covariance[1], "covariance[1]");
+    if (version >= 3) {
+      read_matrix(st.at("jacobian"), s.jacobian, "jacobian");
+      if (!cov.is_array() || cov.size() != 2) throw std::invalid_argument("'covariance' must hold two 4x4 matrices");
+      read_matrix(cov[0], s.covariance[0], "covariance[0]");
+      read_matrix(cov[1], s.covariance[1], "covariance[1]");
+    } else {
+      // K1, K2, F0's block; L2's column zero and its variance the default prior's (1).
+      Eigen::Matrix<double, 2, 3> j3;
+      Eigen::Matrix3d c3[2];
+      read_matrix(st.at("jacobian"), j3, "jacobian");
+      if (!cov.is_array() || cov.size() != 2) throw std::invalid_argument("'covariance' must hold two 3x3 matrices");
+      read_matrix(cov[0], c3[0], "covariance[0]");
+      read_matrix(cov[1], c3[1], "covariance[1]");
+      s.jacobian.leftCols<3>() = j3;
+      for (int r = 0; r < 2; ++r) s.covariance[r].topLeftCorner<3, 3>() = c3[r];
+    }
     s.shifts = st.at("shifts").get<int64_t>();
     s.table_version = st.at("table_version").get<int64_t>();
     if (s.shifts < 0 || s.table_version < 0) throw std::invalid_argument("'shifts' and 'table_version' must be >= 0");
     if (version >= 2) {
-      if (!st.contains("adapter")) throw std::invalid_argument("'adapter' is missing (a version-2 file has it)");
-      s.adapter = read_adapter(st["adapter"]);
+      if (!st.contains("adapter"))
+        throw std::invalid_argument(fmt::format("'adapter' is missing (a version-{} file has it)", version));
+      s.adapter = read_adapter(st["adapter"], version);
     }
     r.status = LoadStatus::kOk;
     r.version = version;

@@ -71,6 +71,7 @@ int main(int argc, char** argv) {
                  "window shifts this many degC apart fitted as separate groups (0: one mean error)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--f0-prior", adapter.f0_prior_s, "identified F0 as a soft row, s per unit (0: held)")->check(CLI::NonNegativeNumber);
+  app.add_flag("!--no-adapt-stroke", adapter.adapt_stroke, "the Region-2 stroke L2 held at its calibration (default: adapted with K1, K2)");
   app.add_flag("!--no-identify-f0", adapter.identify_f0, "F0 left to the bounded least-squares step, as in the thesis (default: from the inertia phase)");
   bool hold_f0 = false, robust = false;
   double boost_end_x = controller::ShaperParams{}.boost_end_x_fraction;
@@ -143,6 +144,8 @@ int main(int argc, char** argv) {
       keep("--k-prior-residual", adapter.k_prior_residual_s, from_file.k_prior_residual_s);
       keep("--temperature-group", adapter.temperature_group_c, from_file.temperature_group_c);
       keep("--no-identify-f0", adapter.identify_f0, from_file.identify_f0);
+      keep("--no-adapt-stroke", adapter.adapt_stroke, from_file.adapt_stroke);
+      keep("--fd-step", adapter.fd_step, from_file.fd_step);
       if (!app.count("--jacobian")) jacobian = controller::to_string(from_file.jacobian.method);
     }
   } catch (const std::exception& e) {
@@ -222,6 +225,8 @@ int main(int argc, char** argv) {
                        {"adapter_k_prior_s", adapter.k_prior_s},
                        {"adapter_k_prior_residual_s", adapter.k_prior_residual_s},
                        {"adapter_temperature_group_c", adapter.temperature_group_c},
+                       {"adapter_adapt_stroke", adapter.adapt_stroke},
+                       {"adapter_fd_step", adapter.fd_step},
                        {"adapter_jacobian", jacobian},
                        {"baseline_boost_s", cfg.controller.shaper.baseline_boost_s},
                        {"baseline_stroke_pressure_pa", cfg.controller.shaper.baseline_p_s_pa},
@@ -233,6 +238,7 @@ int main(int argc, char** argv) {
   // The plant's effective F0 in the low-order model's convention: the force the return
   // spring needs at the plates is what (2.14) calls F0.
   out["plant_f0_n"] = onc.f0_n;
+  out["plant_stroke_m"] = onc.x_max_m - onc.x_free_m;  // its Region-2 stroke, what the adapter's L2 models
   out["plant_pedal"] = cfg.plant.sequence.pedal;  // 0..1
   out["plant_oil_temperatures_c"] = cfg.plant.sequence.oil_temperatures_c.empty()
                                         ? std::vector<double>{cfg.plant.oil.temperature_c}
@@ -285,11 +291,12 @@ int main(int argc, char** argv) {
     j["true_clutch_energy_j"] = s.truth_quality.clutch_energy_j;
     // theta0 after this shift's learning (the adapter logs one state per update).
     if (!baseline && have && upd < log.size()) ++upd;
-    const Eigen::Vector3d th = upd > 0 ? Eigen::Vector3d(log[upd - 1].calibration.cwiseProduct(log[upd - 1].u))
-                                       : Eigen::Vector3d(model.k1_fill, model.k2_fill, model.f0_n);
+    const controller::Theta0 th = upd > 0 ? controller::Theta0(log[upd - 1].calibration.cwiseProduct(log[upd - 1].u))
+                                          : controller::Theta0(model.k1_fill, model.k2_fill, model.f0_n, model.x_max_m - model.x_free_m);
     j["k1"] = th[0];
     j["k2"] = th[1];
     j["f0_n"] = th[2];
+    j["stroke_m"] = th[3];
     shifts_j.push_back(j);
   }
   out["shifts"] = shifts_j;

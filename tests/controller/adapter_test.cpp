@@ -38,7 +38,7 @@ int run_grid(JacobianMethod method, int* worst_updates) {
     for (int j = 0; j < 5; ++j) {
       ClutchModelParams m = calib;
       AdapterState a = initial_adapter_state(calib);
-      a.u = Eigen::Vector3d(0.3 + 0.5 * i, 0.3 + 0.5 * j, 1.0);  // 0.3 .. 2.3 of calibration
+      a.u = Theta0(0.3 + 0.5 * i, 0.3 + 0.5 * j, 1.0, 1.0);  // 0.3 .. 2.3 of calibration
       apply_theta0(a, m);
       int ok_run = 0, n = 0;
       for (n = 1; n <= 30 && ok_run < 3; ++n) {
@@ -107,7 +107,7 @@ NoisyRun noisy_run(const AdapterParams& base, double k1, double k2, uint64_t see
   p.lo[2] = p.hi[2] = 1.0;
   ClutchModelParams m = calib;
   AdapterState a = initial_adapter_state(calib);
-  a.u = Eigen::Vector3d(k1, k2, 1.0);
+  a.u = Theta0(k1, k2, 1.0, 1.0);
   apply_theta0(a, m);
   for (int s = 0; s < shifts; ++s) {
     ShiftEvidence ev;
@@ -175,6 +175,7 @@ TEST(Adapter, AWindowOfShiftsAveragesTheDetectionNoise) {
   AdapterParams last;
   last.window_shifts = 1;
   last.k_prior_s = 0;  // the window alone (the truth here is far from the calibration)
+  last.adapt_stroke = false;  // the thesis's theta0: with L2 free too and no prior, K1 has a plane to wander in
   AdapterParams window = last;
   window.window_shifts = 8;
   const Spread a = spread_of(last), b = spread_of(window);
@@ -201,7 +202,7 @@ TEST(Adapter, TheKPriorSettlesRunsFromDifferentStartsAtOnePoint) {
       p.k_prior_s = prior_s;
       ClutchModelParams m = calib;
       AdapterState a = initial_adapter_state(calib);
-      a.u = Eigen::Vector3d(k1, k2, f0);
+      a.u = Theta0(k1, k2, f0, 1.0);
       apply_theta0(a, m);
       for (int s = 0; s < 40; ++s) {
         ShiftEvidence ev;
@@ -255,7 +256,7 @@ TEST(Adapter, ShiftsAtSeveralOilTemperaturesTellK1FromK2) {
       p.temperature_group_c = group_c;
       ClutchModelParams m = calib;
       AdapterState a = initial_adapter_state(calib);
-      a.u = Eigen::Vector3d(k1, k2, 1.0);
+      a.u = Theta0(k1, k2, 1.0, 1.0);
       apply_theta0(a, m);
       for (int s = 0; s < shifts; ++s) {
         const double t = temps[static_cast<size_t>(s) % temps.size()];
@@ -306,12 +307,13 @@ TEST(Adapter, TheKPriorLeavesTheTimesWithinItsResidualWhereTheStrokeIsLonger) {
         AdapterParams p;
         p.identify_f0 = false;
         p.lo[2] = p.hi[2] = 1.0;  // F0 known: the geometry is the question
+        p.adapt_stroke = false;   // the geometry left to K1, K2: the cut's own case
         p.k_prior_residual_s = residual_s;
         std::mt19937_64 rng(seed);
         std::normal_distribution<double> n23(0.0, sd23_s > 0 ? sd23_s : 1), n34(0.0, sd34_s > 0 ? sd34_s : 1);
         ClutchModelParams m = calib;
         AdapterState a = initial_adapter_state(calib);
-        a.u = Eigen::Vector3d(k1, k2, 1.0);
+        a.u = Theta0(k1, k2, 1.0, 1.0);
         apply_theta0(a, m);
         for (int s = 0; s < 30; ++s) {
           ShiftEvidence ev;
@@ -347,3 +349,67 @@ TEST(Adapter, TheKPriorLeavesTheTimesWithinItsResidualWhereTheStrokeIsLonger) {
   EXPECT_LT(cut_noisy.k1_range, 0.3);
 }
 
+
+// Beyond the thesis: L2 = x_max - x_free, the Region-2 stroke, adapted with K1 and K2 (F0
+// known). A clutch whose stroke is longer than the drawing's (x_max +10 %: L2 x 1.143), or
+// whose plates sit nearer (x_free -10 %: L2 x 1.043, Region 3 x 0.9, which L2 cannot model),
+// with the calibration's flow. With L2 held, K1 and K2 make up for the stroke far from the
+// calibration and the K prior's pull leaves the times off; with L2 adapted the times fit,
+// K1 and K2 stay near the calibration the prior pulls toward, and where the stroke is what
+// differs, L2 is found.
+TEST(Adapter, TheStrokeIsLearnedWhereItDiffersFromTheDrawing) {
+  const ClutchModelParams calib;
+  const auto cmd = baseline_commands();
+  struct Result {
+    double worst_ms = 0, k_worst = 0, l2_lo = 1e9, l2_hi = 0;
+  };
+  auto run = [&](const ClutchModelParams& truth, bool adapt_stroke) {
+    const Eigen::Vector2d t_true = model_event_times(cmd, 0.002, 80, truth);
+    Result r;
+    for (auto [k1, k2] : {std::pair{0.5, 0.5}, {0.5, 2.0}, {2.0, 0.5}, {2.0, 2.0}, {1.0, 1.0}}) {
+      AdapterParams p;
+      p.identify_f0 = false;
+      p.lo[2] = p.hi[2] = 1.0;
+      p.adapt_stroke = adapt_stroke;
+      p.k_prior_residual_s = 0;  // the prior's fixed weight: what L2 takes off it is the question
+      ClutchModelParams m = calib;
+      AdapterState a = initial_adapter_state(calib);
+      a.u = Theta0(k1, k2, 1.0, 1.0);
+      apply_theta0(a, m);
+      for (int s = 0; s < 30; ++s) {
+        ShiftEvidence ev;
+        ev.cmd_pa = cmd;
+        ev.e = model_event_times(cmd, 0.002, 80, m) - t_true;
+        a = adapter_update(a, ev, m, p);
+      }
+      const Eigen::Vector2d e = model_event_times(cmd, 0.002, 80, m) - t_true;
+      r.worst_ms = std::max(r.worst_ms, 1e3 * e.cwiseAbs().maxCoeff());
+      r.k_worst = std::max({r.k_worst, std::abs(std::log(a.u[0])), std::abs(std::log(a.u[1]))});
+      const double l2 = (m.x_max_m - m.x_free_m) / (truth.x_max_m - truth.x_free_m);
+      r.l2_lo = std::min(r.l2_lo, l2);
+      r.l2_hi = std::max(r.l2_hi, l2);
+    }
+    return r;
+  };
+  ClutchModelParams longer = calib, nearer = calib;
+  longer.x_max_m *= 1.1;
+  nearer.x_free_m *= 0.9;
+  const Result held = run(longer, false), learned = run(longer, true), held_n = run(nearer, false),
+               learned_n = run(nearer, true);
+  auto show = [](const char* what, const Result& r) {
+    std::printf("  %-28s times within %.2f ms, K1 / K2 within x%.3f of the calibration, L2 / the clutch's %.3f .. %.3f\n",
+                what, r.worst_ms, std::exp(r.k_worst), r.l2_lo, r.l2_hi);
+  };
+  std::printf("5 starts, 30 shifts, the K prior's fixed 5 ms/unit:\n");
+  show("x_max +10 %, L2 held:", held);
+  show("x_max +10 %, L2 adapted:", learned);
+  show("x_free -10 %, L2 held:", held_n);
+  show("x_free -10 %, L2 adapted:", learned_n);
+  EXPECT_GT(held.worst_ms, 0.5);  // the bias the prior's pull leaves
+  EXPECT_LT(learned.worst_ms, 0.1);
+  EXPECT_LT(learned.k_worst, std::log(1.08));  // the flow found about where it is (x1.69 held)
+  EXPECT_GT(learned.l2_lo, 0.98);
+  EXPECT_LT(learned.l2_hi, 1.02);
+  EXPECT_LT(learned_n.worst_ms, 0.5 * held_n.worst_ms);
+  EXPECT_LT(learned_n.k_worst, held_n.k_worst);
+}

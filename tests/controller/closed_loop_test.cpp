@@ -51,18 +51,19 @@ std::function<void(const harness::ShiftRecord&, controller::ControllerState&, co
 // The learning hook as the campaign runs it: the adapter's K prior on the calibration (the
 // model as cfg has it), and the model then started at k1_scale, k2_scale times that.
 std::function<void(const harness::ShiftRecord&, controller::ControllerState&, controller::ControllerParams&)> learning_from(
-    harness::ClosedLoopConfig& cfg, double k1_scale = 1.0, double k2_scale = 1.0) {
+    harness::ClosedLoopConfig& cfg, double k1_scale = 1.0, double k2_scale = 1.0, bool adapt_stroke = true) {
   controller::AdapterParams ap;
+  ap.adapt_stroke = adapt_stroke;
   ap.k_ref = Eigen::Vector2d(cfg.controller.model.k1_fill, cfg.controller.model.k2_fill);
   cfg.controller.model.k1_fill *= k1_scale;
   cfg.controller.model.k2_fill *= k2_scale;
   return harness::learning_hook(ap);
 }
 // `shifts` shifts from a slow initial model (K1, K2 x0.5: it would boost on past the
-// contact), learning as the campaign does; none may abort.
-harness::ClosedLoopResult run_from_slow_model(harness::ClosedLoopConfig cfg, int shifts) {
+// contact), learning as the campaign does (adapt_stroke false: L2 held); none may abort.
+harness::ClosedLoopResult run_from_slow_model(harness::ClosedLoopConfig cfg, int shifts, bool adapt_stroke = true) {
   cfg.plant.sequence.repetitions = shifts;
-  cfg.after_shift = learning_from(cfg, 0.5, 0.5);
+  cfg.after_shift = learning_from(cfg, 0.5, 0.5, adapt_stroke);
   const auto r = harness::run_closed_loop(cfg);
   EXPECT_EQ(r.shifts.size(), static_cast<size_t>(shifts));
   for (const auto& s : r.shifts) EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
@@ -73,10 +74,11 @@ harness::ClosedLoopResult run_from_slow_model(harness::ClosedLoopConfig cfg, int
 // from the calibration; none may abort. `seen` gets each shift and the controller state
 // after its learning.
 void run_through_oil_cycle(harness::ClosedLoopConfig cfg, int shifts,
-                           const std::function<void(const harness::ShiftRecord&, const controller::ControllerState&)>& seen) {
+                           const std::function<void(const harness::ShiftRecord&, const controller::ControllerState&)>& seen,
+                           bool adapt_stroke = true) {
   cfg.plant.sequence.repetitions = shifts;
   cfg.plant.sequence.oil_temperatures_c = {80, 95, 110};
-  auto learn = learning_from(cfg);
+  auto learn = learning_from(cfg, 1.0, 1.0, adapt_stroke);
   cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
     EXPECT_FALSE(r.summary.aborted) << r.summary.abort_reason;
     learn(r, cs, cp);
@@ -506,7 +508,7 @@ TEST(ClosedLoop, TheRegion3DrivesMarginComesDownWhereTheModelMissesTheDrivenT34)
     cfg.plant.sequence.repetitions = 20;
     cfg.plant.onc.x_free_m *= 0.9;
     cfg.controller.loops.region3_drive_step_down_pa = step_down_pa;
-    auto learn = learning_from(cfg, k1_scale, k2_scale);
+    auto learn = learning_from(cfg, k1_scale, k2_scale, /*adapt_stroke=*/false);
     Figures f;
     cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
       const auto& m = r.summary;
@@ -722,7 +724,7 @@ TEST(ClosedLoop, AnApproachContactTeachesTheCapTheBoostsContact) {
     harness::ClosedLoopConfig cfg;
     cfg.seed = seed;
     cfg.controller.shaper.boost_cap_from_approach = translate;
-    const auto r = run_from_slow_model(cfg, 2);
+    const auto r = run_from_slow_model(cfg, 2, /*adapt_stroke=*/false);
     EXPECT_LE(r.shifts.front().summary.boost_time_s, first_fill_end_bound_s(cfg));
     return Figures{r.shifts.back().over_boost_s, r.shifts.back().truth_quality.torque_dip_nm};
   };
@@ -887,7 +889,7 @@ TEST(ClosedLoop, TheRegion3DriveWaitsForTheOffGoingClutchsRelease) {
         f.det_err_t34_ms += 1e3 * r.det_err_t34_s;
         f.margin_kpa += m.region3_drive_margin_pa / 1e3;
       }
-    });
+    }, /*adapt_stroke=*/false);
     if (f.driven > 0) {
       f.tie_up_ms /= f.driven;
       f.dip_nm /= f.driven;

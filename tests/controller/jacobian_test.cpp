@@ -11,9 +11,9 @@
 using namespace clutch_hil::controller;
 
 namespace {
-Eigen::Matrix<double, 2, 3> true_j() {
-  Eigen::Matrix<double, 2, 3> j;
-  j << -0.8, -0.5, 0.3, -0.2, -0.9, 0.6;
+Theta0Jacobian true_j() {
+  Theta0Jacobian j;
+  j << -0.8, -0.5, 0.3, 0.7, -0.2, -0.9, 0.6, 0.65;
   return j;
 }
 
@@ -21,12 +21,12 @@ Eigen::Matrix<double, 2, 3> true_j() {
 int updates_to_converge(JacobianMethod m, double noise, unsigned seed, double* final_err) {
   JacobianParams p;
   p.method = m;
-  JacobianState s = init_jacobian(Eigen::Matrix<double, 2, 3>::Zero(), p);
+  JacobianState s = init_jacobian(Theta0Jacobian::Zero(), p);
   std::mt19937 rng(seed);
   std::normal_distribution<double> step(0.0, 0.1), meas(0.0, noise);
   int converged = -1;
   for (int n = 1; n <= 300; ++n) {
-    const Eigen::Vector3d du(step(rng), step(rng), step(rng));
+    const Theta0 du(step(rng), step(rng), step(rng), step(rng));
     const Eigen::Vector2d de = true_j() * du + Eigen::Vector2d(meas(rng), meas(rng));
     s = update_jacobian(s, du, de, p);
     const double err = (s.j - true_j()).norm() / true_j().norm();
@@ -58,7 +58,7 @@ TEST(Jacobian, KalmanToleratesMeasurementNoise) {
 TEST(Jacobian, NoStepNoUpdate) {
   JacobianParams p;
   JacobianState s = init_jacobian(true_j(), p);
-  const JacobianState n = update_jacobian(s, Eigen::Vector3d::Zero(), Eigen::Vector2d(1, 1), p);
+  const JacobianState n = update_jacobian(s, Theta0::Zero(), Eigen::Vector2d(1, 1), p);
   EXPECT_EQ(n.updates, 0);
   EXPECT_TRUE(n.j.isApprox(true_j()));
 }
@@ -67,7 +67,7 @@ TEST(Jacobian, KalmanCovarianceDriftsUpWithoutExcitationAlongADirection) {
   JacobianParams p;
   JacobianState s = init_jacobian(true_j(), p);
   // Excite only the first parameter: the covariance of the others grows by Q each time.
-  for (int i = 0; i < 50; ++i) s = update_jacobian(s, Eigen::Vector3d(0.1, 0, 0), true_j() * Eigen::Vector3d(0.1, 0, 0), p);
+  for (int i = 0; i < 50; ++i) s = update_jacobian(s, Theta0(0.1, 0, 0, 0), true_j() * Theta0(0.1, 0, 0, 0), p);
   EXPECT_LT(s.p[0](0, 0), 0.1);
   EXPECT_NEAR(s.p[0](1, 1), p.p0 + 50 * p.q_drift[1], 1e-9);  // linear growth (the thesis's point (i))
 }

@@ -9,6 +9,7 @@
 #include <filesystem>
 
 #include "closed_loop.hpp"
+#include "clutch_hil/controller/learning.hpp"
 #include "clutch_hil/controller/store.hpp"
 
 using namespace clutch_hil;
@@ -79,4 +80,49 @@ TEST(Learning, ARestartFromTheStoreChangesNothingTheAdapterDoes) {
               "there, up to %.1f %% later); with it: identical\n", first, 100 * at_first, 100 * worst);
   EXPECT_GT(worst, 0.01);
   fs::remove_all(fs::path(store_path("x")).parent_path());
+}
+
+// A version-2 file (theta0 of three) restores the adapter's memory with L2 at this
+// calibration's, and leaves the Jacobian, which has no column for L2, to be re-learned from
+// the model; a version-3 file restores L2 and the Jacobian as they were.
+TEST(Learning, AFileWithoutTheStrokeRestoresTheRestAndRelearnsTheJacobian) {
+  controller::ControllerParams p;
+  controller::ControllerState s = controller::initial_controller_state(p, 0);
+  controller::AdapterState a = controller::initial_adapter_state(p.model);
+  a.u = controller::Theta0(0.9, 1.1, 1.0, 1.12);
+  a.jacobian_ready = true;
+  a.jac.j.setConstant(-0.05);
+  a.updates = 9;
+  a.window.push_back({{600e3, 150e3}, Eigen::Vector2d(0.12, 0.23), 0.002, 80});
+  controller::apply_theta0(a, p.model);
+  const controller::LearnedState v3 = controller::learned_state_of(p, s, a, 12, 4);
+  const controller::ClutchModelParams drawn;
+  EXPECT_NEAR(v3.stroke_m, 1.12 * (drawn.x_max_m - drawn.x_free_m), 1e-15);
+  auto restore = [](const controller::LearnedState& l, std::string* note) {
+    controller::ControllerParams q;
+    controller::ControllerState cs = controller::initial_controller_state(q, 0);
+    controller::AdapterState b = controller::initial_adapter_state(q.model);
+    *note = controller::apply_learned_state(l, q, cs, b);
+    return std::pair{b, q.model};
+  };
+  std::string note;
+  auto [same, model] = restore(v3, &note);
+  EXPECT_EQ(same.u, a.u);
+  EXPECT_TRUE(same.jacobian_ready);
+  EXPECT_EQ(same.jac.j, a.jac.j);
+  EXPECT_DOUBLE_EQ(model.x_max_m, p.model.x_max_m);
+  // As a version-2 file reads (store.cpp): no L2, its calibration's 0, u's 1.
+  controller::LearnedState v2 = v3;
+  v2.stroke_m = 0;
+  v2.jacobian.col(3).setZero();
+  v2.adapter->calibration[3] = 0;
+  v2.adapter->u[3] = v2.adapter->u_prev[3] = 1;
+  auto [old, old_model] = restore(v2, &note);
+  EXPECT_EQ(old.u.head<3>(), a.u.head<3>());
+  EXPECT_EQ(old.u[3], 1.0);
+  EXPECT_EQ(old.updates, 9);
+  EXPECT_EQ(old.window.size(), 1u);
+  EXPECT_FALSE(old.jacobian_ready);  // re-learned from the model at the next update
+  EXPECT_DOUBLE_EQ(old_model.x_max_m, controller::ClutchModelParams{}.x_max_m);
+  EXPECT_NE(note.find("without the stroke length L2"), std::string::npos) << note;
 }

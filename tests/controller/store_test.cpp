@@ -26,6 +26,7 @@ LearnedState sample() {
   s.k1 = 1.2e-10;
   s.k2 = 1.15e-7;
   s.f0_n = 931.5;
+  s.stroke_m = 1.55e-3;
   s.eps_s_pa = 8e3;
   s.p_s_pa = 1.23e5;
   s.s2_paps = 1e5;
@@ -33,15 +34,15 @@ LearnedState sample() {
   s.boost_cap_s = 0.1234;
   s.contact_samples_s = {0.121, 0.1274, 0.125};
   s.region3_drive_cells = {{80.0, false, -1}, {95.0, true, 85e3}};
-  s.jacobian << -1e9, -2e6, 3e-4, -4e9, -5e6, 6e-4;
-  s.covariance[0] = Eigen::Matrix3d::Identity() * 0.5;
+  s.jacobian << -1e9, -2e6, 3e-4, 0.11, -4e9, -5e6, 6e-4, 0.13;
+  s.covariance[0] = Theta0Covariance::Identity() * 0.5;
   s.covariance[1](0, 1) = s.covariance[1](1, 0) = 0.1;
   s.shifts = 42;
   s.table_version = 7;
   AdapterMemory& m = s.adapter.emplace();
-  m.calibration = Eigen::Vector3d(1.76e-10, 1.01e-7, 920.0);
-  m.u = Eigen::Vector3d(0.6818181818181818, 1.1386138613861385, 1.0125);
-  m.u_prev = Eigen::Vector3d(0.7, 1.1, 1.0125);
+  m.calibration = Theta0(1.76e-10, 1.01e-7, 920.0, 1.4e-3);
+  m.u = Theta0(0.6818181818181818, 1.1386138613861385, 1.0125, 1.1071428571428572);
+  m.u_prev = Theta0(0.7, 1.1, 1.0125, 1.1);
   m.e_prev = Eigen::Vector2d(-0.0031, 0.0012);
   m.has_prev = m.jacobian_ready = m.f0_identified = true;
   m.f0_identified_u = 1.0125;
@@ -52,18 +53,62 @@ LearnedState sample() {
   m.gain_origin = 2;
   m.best_error_s = 0.0021;
   m.pending = {Eigen::Vector2d(0.001, -0.002)};
-  m.active = Eigen::Vector3i(0, -1, 1);
+  m.active << 0, -1, 1, 0;
   m.window = {{{600e3, 600e3, 1.1e5, 1.0 / 3.0}, Eigen::Vector2d(0.121, 0.236), 0.002, 80},
               {{600e3, 1.2e5}, Eigen::Vector2d(0.125, 0.24), 0.002, 79.5}};
   return s;
 }
 
-// The text of `s` as the version-1 controller wrote it (no adapter memory).
-std::string version1_text(LearnedState s) {
-  s.adapter.reset();
-  std::string text = serialize_learned_state(s);
-  text.replace(text.find("\"version\": 2"), 12, "\"version\": 1");
-  return text;
+// A store document checksummed as the store does it (CRC-32 of the state's canonical
+// dump): a writer that put something else there, faithfully.
+std::string checksummed(nlohmann::json doc) {
+  const std::string st = doc["state"].dump();
+  const uLong c = crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(st.data()), static_cast<uInt>(st.size()));
+  char hex[9];
+  std::snprintf(hex, sizeof hex, "%08lx", static_cast<unsigned long>(c));
+  doc["crc32"] = hex;
+  return doc.dump(2) + "\n";
+}
+
+// The text of `s` as a controller of an older version wrote it: before version 3, theta0
+// of three (no "stroke_m", the Jacobian 2 x 3, the covariances and the adapter's vectors
+// of three); before version 2, no adapter memory.
+std::string old_version_text(const LearnedState& s, int version) {
+  nlohmann::json doc = nlohmann::json::parse(serialize_learned_state(s));
+  nlohmann::json& st = doc["state"];
+  doc["version"] = version;
+  st.erase("stroke_m");
+  for (auto& row : st["jacobian"]) row.erase(3);
+  for (auto& cov : st["covariance"]) {
+    cov.erase(3);
+    for (auto& row : cov) row.erase(3);
+  }
+  if (version < 2) {
+    st.erase("adapter");
+  } else if (st.contains("adapter")) {
+    for (const char* key : {"calibration", "u", "u_prev", "active"}) st["adapter"][key].erase(3);
+  }
+  return checksummed(doc);
+}
+
+// What an older file holds of `s`: L2 (and its calibration) unknown, its Jacobian column
+// zero, its covariance the default's.
+LearnedState as_read_from_version(LearnedState s, int version) {
+  s.stroke_m = 0;
+  s.jacobian.col(3).setZero();
+  for (auto& c : s.covariance) {
+    c.row(3).setZero();
+    c.col(3).setZero();
+    c(3, 3) = 1;
+  }
+  if (version < 2) {
+    s.adapter.reset();
+  } else {
+    s.adapter->calibration[3] = 0;
+    s.adapter->u[3] = s.adapter->u_prev[3] = 1;
+    s.adapter->active[3] = 0;
+  }
+  return s;
 }
 
 class StoreTest : public ::testing::Test {
@@ -125,30 +170,56 @@ TEST_F(StoreTest, TruncatedForeignAndFutureFilesAreRefusedByKind) {
   write("{\"name\": \"somebody else's file\"}");
   EXPECT_EQ(load_learned_state(path_).status, LoadStatus::kForeign);
   std::string future = good;
-  future.replace(future.find("\"version\": 2"), 12, "\"version\": 3");
+  future.replace(future.find("\"version\": 3"), 12, "\"version\": 4");
   write(future);
   const LoadResult r = load_learned_state(path_);
   EXPECT_EQ(r.status, LoadStatus::kWrongVersion);
-  EXPECT_NE(r.message.find("version 3"), std::string::npos);
-  EXPECT_NE(r.message.find("reads versions 1 to 2"), std::string::npos);
+  EXPECT_NE(r.message.find("version 4"), std::string::npos);
+  EXPECT_NE(r.message.find("reads versions 1 to 3"), std::string::npos);
 }
 
 TEST_F(StoreTest, AVersionOneFileIsReadWithoutTheAdapterMemory) {
-  write(version1_text(sample()));
+  write(old_version_text(sample(), 1));
   const LoadResult r = load_learned_state(path_);
   ASSERT_EQ(r.status, LoadStatus::kOk) << r.message;
   EXPECT_EQ(r.version, 1);
   EXPECT_FALSE(r.state->adapter.has_value());
-  LearnedState expected = sample();
-  expected.adapter.reset();
-  EXPECT_TRUE(*r.state == expected);
+  EXPECT_TRUE(*r.state == as_read_from_version(sample(), 1));
   // A version-2 file must carry the memory.
-  std::string v2 = version1_text(sample());
-  v2.replace(v2.find("\"version\": 1"), 12, "\"version\": 2");
-  write(v2);
+  nlohmann::json v2 = nlohmann::json::parse(old_version_text(sample(), 1));
+  v2["version"] = 2;
+  write(checksummed(v2));
   const LoadResult bad = load_learned_state(path_);
   EXPECT_EQ(bad.status, LoadStatus::kInvalid);
   EXPECT_NE(bad.message.find("'adapter' is missing"), std::string::npos) << bad.message;
+}
+
+TEST_F(StoreTest, AVersionTwoFileIsReadWithTheStrokeAtItsCalibration) {
+  write(old_version_text(sample(), 2));
+  const LoadResult r = load_learned_state(path_);
+  ASSERT_EQ(r.status, LoadStatus::kOk) << r.message;
+  EXPECT_EQ(r.version, 2);
+  ASSERT_TRUE(r.state->adapter.has_value());
+  EXPECT_TRUE(*r.state == as_read_from_version(sample(), 2));
+  // Saved again, it is a version-3 file that reads back as it was.
+  save_learned_state(path_, *r.state);
+  const LoadResult again = load_learned_state(path_);
+  ASSERT_EQ(again.status, LoadStatus::kOk) << again.message;
+  EXPECT_EQ(again.version, 3);
+  EXPECT_TRUE(*again.state == *r.state);
+  // A version-3 file must hold theta0 of four, and a version-2 one of three.
+  nlohmann::json doc = nlohmann::json::parse(old_version_text(sample(), 2));
+  doc["version"] = 3;
+  write(checksummed(doc));
+  const LoadResult short3 = load_learned_state(path_);
+  EXPECT_EQ(short3.status, LoadStatus::kInvalid);
+  EXPECT_NE(short3.message.find("'stroke_m'"), std::string::npos) << short3.message;
+  doc = nlohmann::json::parse(serialize_learned_state(sample()));
+  doc["version"] = 2;
+  write(checksummed(doc));
+  const LoadResult long2 = load_learned_state(path_);
+  EXPECT_EQ(long2.status, LoadStatus::kInvalid);
+  EXPECT_NE(long2.message.find("'jacobian' must be a 2x3 matrix"), std::string::npos) << long2.message;
 }
 
 TEST_F(StoreTest, BadAdapterMemoryIsRefusedNamingTheEntry) {
@@ -163,7 +234,8 @@ TEST_F(StoreTest, BadAdapterMemoryIsRefusedNamingTheEntry) {
       {"a step", [](AdapterMemory& m) { m.window[0].dt_s = 0; }, "'adapter.window[0].dt_s' must be within (0, 1) s"},
       {"the calibration", [](AdapterMemory& m) { m.calibration[1] = -1; }, "'adapter.calibration' must be positive"},
       {"theta0", [](AdapterMemory& m) { m.u[0] = 0; }, "'adapter.u' and 'adapter.u_prev' must be positive"},
-      {"a bound", [](AdapterMemory& m) { m.active[2] = 2; }, "'adapter.active' must hold 3 of -1, 0, 1"},
+      {"a bound", [](AdapterMemory& m) { m.active[2] = 2; }, "'adapter.active' must hold 4 of -1, 0, 1"},
+      {"the stroke's calibration", [](AdapterMemory& m) { m.calibration[3] = -1e-3; }, "'adapter.calibration' must be positive"},
       {"the schedule", [](AdapterMemory& m) { m.gain_origin = m.updates + 1; }, "'adapter.gain_origin' must not exceed"},
       {"a count", [](AdapterMemory& m) { m.stalled = -1; }, "'adapter.stalled' must be a count"},
   };
@@ -193,21 +265,15 @@ TEST_F(StoreTest, OutOfRangeValuesWithAValidChecksumAreInvalid) {
   EXPECT_EQ(r.status, LoadStatus::kInvalid);
   EXPECT_NE(r.message.find("'k1' must be positive"), std::string::npos);
   s = sample();
+  s.stroke_m = -1e-3;
+  write(serialize_learned_state(s));
+  EXPECT_NE(load_learned_state(path_).message.find("'stroke_m' must be a length within [0, 0.1) m"), std::string::npos);
+  s = sample();
   s.contact_samples_s[1] = -0.1;
   write(serialize_learned_state(s));
   EXPECT_NE(load_learned_state(path_).message.find("'contact_samples_s' must hold times within (0, 10] s"), std::string::npos);
 }
 
-// A store document checksummed as the store does it (CRC-32 of the state's canonical
-// dump): a writer that put something else there, faithfully.
-std::string checksummed(nlohmann::json doc) {
-  const std::string st = doc["state"].dump();
-  const uLong c = crc32(crc32(0L, Z_NULL, 0), reinterpret_cast<const Bytef*>(st.data()), static_cast<uInt>(st.size()));
-  char hex[9];
-  std::snprintf(hex, sizeof hex, "%08lx", static_cast<unsigned long>(c));
-  doc["crc32"] = hex;
-  return doc.dump(2) + "\n";
-}
 
 TEST_F(StoreTest, TheRegion3DriveCellsAreKeptAndABadCellIsRefusedByName) {
   const LearnedState s = sample();

@@ -1,7 +1,7 @@
 """The adapter's bounded least-squares solver (controller/bvls) against the reference,
 scipy.optimize.lsq_linear(method='bvls'), on random problems: over- and under-determined,
 with solutions inside the box, on its faces and in its corners, and shaped like the
-adapter's damped 2x3 Jacobian step."""
+adapter's damped 2x4 Jacobian step."""
 import json
 import pathlib
 import subprocess
@@ -26,13 +26,13 @@ def problems(rng):
         elif kind == 1:  # under-determined (rank deficient without bounds)
             n = rng.integers(3, 7)
             m = rng.integers(1, n)
-        elif kind == 2:  # the adapter's shape: damped 2x3 step
-            m, n = 5, 3
+        elif kind == 2:  # the adapter's shape: damped 2x4 step (theta0 = K1, K2, F0, L2)
+            m, n = 6, 4
         else:            # square
             m = n = rng.integers(1, 6)
         a = rng.normal(size=(m, n))
         if kind == 2:
-            a[2:, :] = np.eye(3) * rng.uniform(0.05, 1.0)
+            a[2:, :] = np.eye(4) * rng.uniform(0.05, 1.0)
         x_true = rng.normal(scale=2.0, size=n)
         b = a @ x_true + rng.normal(scale=0.1, size=m)
         # Boxes that cut through the unconstrained optimum so solutions sit on bounds.

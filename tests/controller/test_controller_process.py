@@ -52,7 +52,7 @@ def test_hil_lockstep_over_the_hub_and_the_learned_state_persists(hub, tmp_path)
         assert a.method == "kalman" and all(v > 0 for v in a.theta_after)
     assert store.exists()
     saved = json.loads(store.read_text())
-    assert saved["version"] == 2 and len(saved["state"]["adapter"]["window"]) == 2
+    assert saved["version"] == 3 and len(saved["state"]["adapter"]["window"]) == 2
     # The Region-3 drive's table: one cell, in the plant's 80 degC oil.
     cells = saved["state"]["region3_drive_cells"]
     assert len(cells) == 1 and cells[0]["oil_c"] == 80 and isinstance(cells[0]["trusted"], bool), cells
@@ -70,7 +70,8 @@ def test_a_corrupt_learned_state_is_refused_and_kept_aside(hub, tmp_path):
     assert "fails its CRC-32 check" in ctl.stderr
     aside = tmp_path / "learned.json.refused-1"
     assert aside.exists() and "00000000" in aside.read_text()
-    assert "learned-state" in store.read_text() and "00000000" not in store.read_text()
+    fresh = json.loads(store.read_text())  # a fresh file in its place ("00000000" may be in its numbers)
+    assert fresh["schema"] == "clutch-hil/learned-state" and fresh["crc32"] != "00000000"
 
 
 def test_a_failing_store_is_reported_and_flagged_and_the_controller_goes_on(hub, tmp_path):
@@ -147,6 +148,7 @@ def test_controller_config_takes_units(tmp_path):
     ("[adapter]\nfd_step = 0.5\n", "adapter.fd_step must be above 0 and at most 0.4"),
     ("[adapter]\nk_prior_residual = \"1 kPa\"\n", "'kPa' is a pressure (Pa), but adapter.k_prior_residual is a time (s)"),
     ("[adapter]\nidentify_f0 = \"yes\"\n", "adapter.identify_f0 must be true or false"),
+    ("[adapter]\nadapt_stroke = 1\n", "adapter.adapt_stroke must be true or false"),
     ("[model]\nlaminar_visc_exponent = 3\n", "model.laminar_visc_exponent must be from 0 to 2"),
     ("[loops]\ntorque_pi_waits_for_contact = true\n", 'loops.torque_pi_waits_for_contact must be "never", "after_approach" or "always"'),
     ("[loops]\ntorque_pi_waits_for_contact = \"sometimes\"\n", "loops.torque_pi_waits_for_contact must be"),

@@ -1,4 +1,4 @@
-// Slow adapter of theta0 = {K1, K2, F0} every n shifts (thesis section 3.3):
+// Slow adapter of theta0 = {K1, K2, F0, L2} every n shifts (thesis section 3.3):
 //   e = (e_t23, e_t34) = model times - detected times            (3.7)-(3.8)
 //   Delta e = J Delta u, J learned row by row (Kalman / RLS / LMS)  (3.14), (3.18)-(3.24)
 //   Delta u = argmin || J Delta u + e ||^2 + lambda || Delta u ||^2 within the physical
@@ -9,11 +9,13 @@
 // command history, and is re-initialised the same way when adaptation stalls.
 // Beyond the thesis (which left F0 unidentified): F0 from each shift's inertia phase
 // (f0_identification.hpp), averaged over shifts; once identified, F0 is held out of the
-// bounded least-squares step, which then moves K1 and K2 alone. Also beyond it: e is the
-// mean over a window of recent shifts, each re-evaluated at the current theta0
+// bounded least-squares step, which then moves K1 and K2 (and L2) alone. Also beyond it: e
+// is the mean over a window of recent shifts, each re-evaluated at the current theta0
 // (window_shifts), and an optional prior row pulls K1, K2 toward the calibration (k_prior_s),
 // its weight cut where it would cost the fit more than k_prior_residual_s (the discrepancy
-// principle).
+// principle). And beyond it: L2 = x_max - x_free, the Region-2 stroke (the piston's travel
+// from rest to the plates' contact), adapted as theta0's fourth entry (adapt_stroke): the
+// model's x_max moves, x_free and Region 3 stay as drawn.
 #pragma once
 #include <Eigen/Dense>
 #include <vector>
@@ -26,8 +28,8 @@ namespace clutch_hil::controller {
 
 struct AdapterParams {
   int every_n_shifts = 1;
-  Eigen::Vector3d lo{0.25, 0.25, 0.8};   // bounds, relative to the calibration
-  Eigen::Vector3d hi{4.0, 4.0, 1.25};
+  Theta0 lo{0.25, 0.25, 0.8, 0.7};       // bounds, relative to the calibration
+  Theta0 hi{4.0, 4.0, 1.25, 1.4};
   // With F0 identified and held the timing errors are fitted by K1 and K2 alone, along a
   // weak trade-off direction: a damping of 3e-3
   // (chosen while F0 was free) stalled runs a few ms off on x_free -10 % and x_max +10 %
@@ -85,6 +87,14 @@ struct AdapterParams {
   // 0: the fixed weight k_prior_s.
   double k_prior_residual_s = 0.001;
   Eigen::Vector2d k_ref{0, 0};           // K1, K2 the prior pulls toward; 0: the state's calibration
+  // Beyond the thesis: the Region-2 stroke L2 = x_max - x_free adapted with K1 and K2. The
+  // two times do not tell a longer stroke from slower flow (both make t23 late), but they
+  // weigh them differently: L2 delays t23 and t34 alike (Region 3 is as long as before),
+  // the flow stretches Region 3 with Region 2. Without it, where the clutch's stroke is
+  // not the drawing's (x_max +10 %, x_free -10 %), K1 and K2 made up for it, far from the
+  // calibration along the weak direction, and the K prior's pull toward the calibration
+  // left a bias (e_t23 -2.5 ms). false: L2 held at its calibration (the thesis's theta0).
+  bool adapt_stroke = true;
   // Beyond the thesis: at one oil temperature the two times cannot tell K1 from K2 (the weak
   // direction above), but the model's K1 follows the oil's fluidity and K2 does not
   // (estimator.hpp), so shifts at different temperatures weigh them differently. With the
@@ -104,9 +114,10 @@ struct WindowShift {
 };
 
 struct AdapterState {
-  Eigen::Vector3d calibration{1.76e-10, 1.01e-7, 920.0};  // K1 [m^3/(s Pa)], K2 [m^3/(s Pa^0.5)], F0 [N]
-  Eigen::Vector3d u{1, 1, 1};            // theta0 / calibration
-  Eigen::Vector3d u_prev{1, 1, 1};
+  // K1 [m^3/(s Pa)], K2 [m^3/(s Pa^0.5)], F0 [N], L2 = x_max - x_free [m]
+  Theta0 calibration{1.76e-10, 1.01e-7, 920.0, 1.4e-3};
+  Theta0 u{1, 1, 1, 1};                  // theta0 / calibration
+  Theta0 u_prev{1, 1, 1, 1};
   Eigen::Vector2d e_prev{0, 0};
   bool has_prev = false;
   bool jacobian_ready = false;
@@ -117,7 +128,7 @@ struct AdapterState {
   int gain_origin = 0;                   // update index where the gain schedule restarted
   double best_error_s = 1e9;
   std::vector<Eigen::Vector2d> pending;  // errors since the last update (every n shifts)
-  Eigen::Vector3i active{0, 0, 0};       // bounds active in the last step
+  Eigen::Matrix<int, kTheta0Size, 1> active = Eigen::Matrix<int, kTheta0Size, 1>::Zero();  // bounds active in the last step
   std::vector<WindowShift> window;       // the last window_shifts shifts (stored: store.hpp)
 };
 
@@ -128,12 +139,16 @@ struct AdapterState {
 AdapterParams noise_robust(AdapterParams p);
 
 AdapterState initial_adapter_state(const ClutchModelParams& calibration);
+// Writes theta0 into the model: K1, K2 (the fill's), F0, and x_max = x_free + L2.
 void apply_theta0(const AdapterState& a, ClutchModelParams& m);
 
 // Model t23 and t34 (s from the first command) on a command history at step dt.
 Eigen::Vector2d model_event_times(const std::vector<double>& cmd_pa, double dt, double oil_temp_c, const ClutchModelParams& m);
-Eigen::Matrix<double, 2, 3> finite_difference_jacobian(const std::vector<double>& cmd_pa, double dt, double oil_temp_c,
-                                                       const AdapterState& a, const ClutchModelParams& m, double step);
+// Central differences of the model's times in each entry of theta0 (L2's column zero
+// unless with_stroke).
+Theta0Jacobian finite_difference_jacobian(const std::vector<double>& cmd_pa, double dt, double oil_temp_c,
+                                          const AdapterState& a, const ClutchModelParams& m, double step,
+                                          bool with_stroke = true);
 
 struct ShiftEvidence {
   Eigen::Vector2d e;                 // e_t23, e_t34, s

@@ -1,7 +1,7 @@
 // Bounded-variable least squares: minimise || A x - b ||^2 subject to lo <= x <= hi, by
 // the active-set method of Stark & Parker (1995) (Lawson & Hanson, ch. 23, for the
 // non-negative case). Used by the adapter for the step of (3.16)/(3.26): A = J (with
-// damping rows), b = -e, bounds from the physical bounds of K1, K2, F0.
+// damping rows), b = -e, bounds from the physical bounds of K1, K2, F0, L2.
 //
 // Written here because no QP or bounded least-squares solver is packaged for this build
 // (no OSQP, qpOASES, eiquadprog; Eigen 3.4 has no NNLS); it is checked against

@@ -1,5 +1,5 @@
 // Learning the Jacobian J = d e / d theta0 of the shift errors e = (e_t23, e_t34) with
-// respect to theta0 = (K1, K2, F0), row by row (thesis section 3.3.1). Three learners,
+// respect to theta0 = (K1, K2, F0, L2), row by row (thesis section 3.3.1). Three learners,
 // selectable, so that their convergence can be compared as the thesis discusses:
 //   Kalman filter (3.18)-(3.19):  J_j += P du (de_j - J_j du) / (R + du' P du)
 //                                 P   -= P du du' P / (R + du' P du) - Q
@@ -15,6 +15,13 @@
 
 namespace clutch_hil::controller {
 
+// theta0's size: the thesis's K1, K2, F0 and, beyond it, the Region-2 stroke length
+// (adapter.hpp).
+inline constexpr int kTheta0Size = 4;
+using Theta0 = Eigen::Matrix<double, kTheta0Size, 1>;
+using Theta0Jacobian = Eigen::Matrix<double, 2, kTheta0Size>;
+using Theta0Covariance = Eigen::Matrix<double, kTheta0Size, kTheta0Size>;
+
 enum class JacobianMethod { kKalman, kRls, kLms };
 // "kalman", "rls", "lms": the names in configs, on command lines and in the LCM records.
 const char* to_string(JacobianMethod m);
@@ -22,7 +29,7 @@ std::optional<JacobianMethod> jacobian_method_named(std::string_view name);
 
 struct JacobianParams {
   JacobianMethod method = JacobianMethod::kKalman;
-  Eigen::Vector3d q_drift = Eigen::Vector3d::Constant(1e-3);  // Kalman Q_j (diagonal), in normalised units
+  Theta0 q_drift = Theta0::Constant(1e-3);  // Kalman Q_j (diagonal), in normalised units
   double r_noise = 1e-2;          // Kalman R_j
   double lambda = 0.95;           // RLS forgetting factor
   double alpha = 0.5;             // LMS learning rate, 0 < alpha < 2
@@ -31,14 +38,14 @@ struct JacobianParams {
 };
 
 struct JacobianState {
-  Eigen::Matrix<double, 2, 3> j = Eigen::Matrix<double, 2, 3>::Zero();
-  Eigen::Matrix3d p[2] = {Eigen::Matrix3d::Identity(), Eigen::Matrix3d::Identity()};
+  Theta0Jacobian j = Theta0Jacobian::Zero();
+  Theta0Covariance p[2] = {Theta0Covariance::Identity(), Theta0Covariance::Identity()};
   int updates = 0;
 };
 
-JacobianState init_jacobian(const Eigen::Matrix<double, 2, 3>& j0, const JacobianParams& p);
+JacobianState init_jacobian(const Theta0Jacobian& j0, const JacobianParams& p);
 // One update with the parameter step du and the error change de it produced.
-JacobianState update_jacobian(const JacobianState& s, const Eigen::Vector3d& du, const Eigen::Vector2d& de,
+JacobianState update_jacobian(const JacobianState& s, const Theta0& du, const Eigen::Vector2d& de,
                               const JacobianParams& p);
 
 }  // namespace clutch_hil::controller

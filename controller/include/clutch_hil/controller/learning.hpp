@@ -5,7 +5,7 @@
 // the model's t34 held decides the next Region-3 drive in this shift's oil and, after a
 // driven shift, that oil's margin (closed_loop.hpp, learn_region3_drive), and
 // where both times were detected and modelled the shift is the adapter's evidence for
-// theta0 = {K1, K2, F0} (adapter.hpp, section 3.3); when theta0 moves, theta1's stroke
+// theta0 = {K1, K2, F0, L2} (adapter.hpp, section 3.3); when theta0 moves, theta1's stroke
 // pressure follows it. The controller binary and the in-process harness run this one
 // function, so what a campaign measures is what the binary does.
 //
@@ -38,8 +38,10 @@ LearnedState learned_state_of(const ControllerParams& p, const ControllerState& 
 // Puts a stored state back into a controller started from calibration (`a` from
 // initial_adapter_state(p.model)), and says in a sentence what it restored. Where the
 // file has no adapter memory (version 1), or was written against another calibration of
-// K1, K2, F0, theta0, theta1 and the Jacobian are restored (the Jacobian re-expressed per
-// unit of the new calibration) and the adapter's window and schedule start empty.
+// K1, K2, F0 or L2, theta0, theta1 and the Jacobian are restored (the Jacobian re-expressed per
+// unit of the new calibration) and the adapter's window and schedule start empty. A file
+// from before version 3 holds no L2: it starts at the calibration's, and the Jacobian is
+// re-learned from the model at the next update.
 std::string apply_learned_state(const LearnedState& l, ControllerParams& p, ControllerState& s, AdapterState& a);
 
 }  // namespace clutch_hil::controller

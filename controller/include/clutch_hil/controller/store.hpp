@@ -3,7 +3,12 @@
 // memory.
 //
 // File: JSON {"schema": "clutch-hil/learned-state", "version": 2, "crc32": "...",
-// "state": {...}}, the CRC-32 (zlib) taken over the canonical dump of "state". Version 2
+// "state": {...}}, the CRC-32 (zlib) taken over the canonical dump of "state". Version 3
+// adds theta0's fourth entry, the Region-2 stroke L2 ("stroke_m"; adapter.hpp): the
+// Jacobian is 2 x 4, each row's covariance 4 x 4, the adapter's vectors hold 4. A file of
+// version 2 or 1 is still read, with L2 at the calibration's and its Jacobian's column
+// learned afresh (the adapter re-initialises the Jacobian from the model at its next update).
+// Version 2
 // adds the adapter's memory ("adapter": its window of recent shifts, its gain schedule and
 // stall bookkeeping): without it a restart cost the adapter its window, and its first
 // update after one stepped on a single shift's errors at the full gain, the noise the
@@ -34,22 +39,23 @@
 
 namespace clutch_hil::controller {
 
-inline constexpr int kLearnedStateVersion = 2;
+inline constexpr int kLearnedStateVersion = 3;
 inline constexpr int kOldestReadableVersion = 1;
 
 // The adapter's state beyond theta0's values and the Jacobian (AdapterState, adapter.hpp).
 // u is theta0 relative to `calibration`, kept exactly (k1 / calibration would not
 // round-trip to the last bit, and a restart should change nothing the adapter does).
 struct AdapterMemory {
-  Eigen::Vector3d calibration{0, 0, 0};  // K1 [m^3/(s Pa)], K2 [m^3/(s Pa^0.5)], F0 [N]
-  Eigen::Vector3d u{1, 1, 1}, u_prev{1, 1, 1};
+  // K1 [m^3/(s Pa)], K2 [m^3/(s Pa^0.5)], F0 [N], L2 [m]; L2 0 in files before version 3
+  Theta0 calibration = Theta0::Zero();
+  Theta0 u = Theta0::Ones(), u_prev = Theta0::Ones();
   Eigen::Vector2d e_prev{0, 0};          // s
   bool has_prev = false, jacobian_ready = false, f0_identified = false;
   double f0_identified_u = 1;
   int jacobian_updates = 0, updates = 0, stalled = 0, resets = 0, gain_origin = 0;
   double best_error_s = 1e9;
   std::vector<Eigen::Vector2d> pending;  // s
-  Eigen::Vector3i active{0, 0, 0};
+  Eigen::Matrix<int, kTheta0Size, 1> active = Eigen::Matrix<int, kTheta0Size, 1>::Zero();
   std::vector<WindowShift> window;
   bool operator==(const AdapterMemory& o) const;
 };
@@ -59,6 +65,7 @@ struct LearnedState {
   double k1 = 0;    // m^3/(s Pa)
   double k2 = 0;    // m^3/(s Pa^0.5)
   double f0_n = 0;  // N
+  double stroke_m = 0;  // L2 = x_max - x_free (beyond the thesis); 0: not in the file (version < 3)
   // theta1 (thesis 3.4)
   double eps_s_pa = 0;         // boost-end threshold around the estimated stroke pressure
   double p_s_pa = 0;           // commanded stroke pressure
@@ -69,8 +76,8 @@ struct LearnedState {
   // The Region-3 drive's table over the oil (Theta1): per cell its oil, trust and margin.
   std::vector<Region3DriveCell> region3_drive_cells;
   // Jacobian estimate (3.18-3.19)
-  Eigen::Matrix<double, 2, 3> jacobian = Eigen::Matrix<double, 2, 3>::Zero();
-  Eigen::Matrix3d covariance[2] = {Eigen::Matrix3d::Identity(), Eigen::Matrix3d::Identity()};
+  Theta0Jacobian jacobian = Theta0Jacobian::Zero();
+  Theta0Covariance covariance[2] = {Theta0Covariance::Identity(), Theta0Covariance::Identity()};
   int64_t shifts = 0;          // shifts learned from
   int64_t table_version = 0;   // increments at each adaptation (TCU_Status.LearnedVersion)
   std::optional<AdapterMemory> adapter;  // absent in version-1 files
