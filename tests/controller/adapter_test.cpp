@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdio>
+#include <functional>
 #include <random>
 
 using namespace clutch_hil::controller;
@@ -283,6 +284,30 @@ TEST(Adapter, ShiftsAtSeveralOilTemperaturesTellK1FromK2) {
   EXPECT_GT(one.worst_ms, 2 * grouped.worst_ms);
 }
 
+namespace {
+// 30 shifts on the model's map from K1, K2 at (k1, k2) of the calibration, the detected times
+// t_true + noise(): theta0 and the model after them, and the model's error then (noise-free).
+struct MapRun {
+  AdapterState a;
+  ClutchModelParams m;
+  Eigen::Vector2d e;
+};
+MapRun run_on_map(const AdapterParams& p, const ClutchModelParams& calib, const std::vector<double>& cmd,
+                  const Eigen::Vector2d& t_true, double k1, double k2, const std::function<Eigen::Vector2d()>& noise = {}) {
+  MapRun r{initial_adapter_state(calib), calib, Eigen::Vector2d::Zero()};
+  r.a.u = Theta0(k1, k2, 1.0, 1.0);
+  apply_theta0(r.a, r.m);
+  for (int s = 0; s < 30; ++s) {
+    ShiftEvidence ev;
+    ev.cmd_pa = cmd;
+    ev.e = model_event_times(cmd, 0.002, 80, r.m) - t_true + (noise ? noise() : Eigen::Vector2d::Zero());
+    r.a = adapter_update(r.a, ev, r.m, p);
+  }
+  r.e = model_event_times(cmd, 0.002, 80, r.m) - t_true;
+  return r;
+}
+}  // namespace
+
 // Where the controller's model has the stroke geometry wrong (the clutch's x_max 10 % longer
 // than the drawing's, K1 x 0.8 and K2 x 1.22 as the plant's timing wants on the nominal
 // plant), K1 and K2 make up for it far from the calibration along the weak direction, and a
@@ -311,21 +336,12 @@ TEST(Adapter, TheKPriorLeavesTheTimesWithinItsResidualWhereTheStrokeIsLonger) {
         p.k_prior_residual_s = residual_s;
         std::mt19937_64 rng(seed);
         std::normal_distribution<double> n23(0.0, sd23_s > 0 ? sd23_s : 1), n34(0.0, sd34_s > 0 ? sd34_s : 1);
-        ClutchModelParams m = calib;
-        AdapterState a = initial_adapter_state(calib);
-        a.u = Theta0(k1, k2, 1.0, 1.0);
-        apply_theta0(a, m);
-        for (int s = 0; s < 30; ++s) {
-          ShiftEvidence ev;
-          ev.cmd_pa = cmd;
-          const Eigen::Vector2d noise = sd23_s > 0 ? Eigen::Vector2d(n23(rng), n34(rng)) : Eigen::Vector2d::Zero();
-          ev.e = model_event_times(cmd, 0.002, 80, m) - t_true + noise;
-          a = adapter_update(a, ev, m, p);
-        }
-        const Eigen::Vector2d e = model_event_times(cmd, 0.002, 80, m) - t_true;
-        r.worst_ms = std::max(r.worst_ms, 1e3 * e.cwiseAbs().maxCoeff());
-        r.mean_e23_ms += 1e3 * e[0];
-        lk.push_back(std::log(a.u[0]));
+        const MapRun run = run_on_map(p, calib, cmd, t_true, k1, k2, [&]() -> Eigen::Vector2d {
+          return sd23_s > 0 ? Eigen::Vector2d(n23(rng), n34(rng)) : Eigen::Vector2d::Zero();
+        });
+        r.worst_ms = std::max(r.worst_ms, 1e3 * run.e.cwiseAbs().maxCoeff());
+        r.mean_e23_ms += 1e3 * run.e[0];
+        lk.push_back(std::log(run.a.u[0]));
       }
     const auto [lo, hi] = std::minmax_element(lk.begin(), lk.end());
     r.mean_e23_ms /= static_cast<double>(lk.size());
@@ -372,20 +388,10 @@ TEST(Adapter, TheStrokeIsLearnedWhereItDiffersFromTheDrawing) {
       p.lo[2] = p.hi[2] = 1.0;
       p.adapt_stroke = adapt_stroke;
       p.k_prior_residual_s = 0;  // the prior's fixed weight: what L2 takes off it is the question
-      ClutchModelParams m = calib;
-      AdapterState a = initial_adapter_state(calib);
-      a.u = Theta0(k1, k2, 1.0, 1.0);
-      apply_theta0(a, m);
-      for (int s = 0; s < 30; ++s) {
-        ShiftEvidence ev;
-        ev.cmd_pa = cmd;
-        ev.e = model_event_times(cmd, 0.002, 80, m) - t_true;
-        a = adapter_update(a, ev, m, p);
-      }
-      const Eigen::Vector2d e = model_event_times(cmd, 0.002, 80, m) - t_true;
-      r.worst_ms = std::max(r.worst_ms, 1e3 * e.cwiseAbs().maxCoeff());
-      r.k_worst = std::max({r.k_worst, std::abs(std::log(a.u[0])), std::abs(std::log(a.u[1]))});
-      const double l2 = (m.x_max_m - m.x_free_m) / (truth.x_max_m - truth.x_free_m);
+      const MapRun run = run_on_map(p, calib, cmd, t_true, k1, k2);
+      r.worst_ms = std::max(r.worst_ms, 1e3 * run.e.cwiseAbs().maxCoeff());
+      r.k_worst = std::max({r.k_worst, std::abs(std::log(run.a.u[0])), std::abs(std::log(run.a.u[1]))});
+      const double l2 = (run.m.x_max_m - run.m.x_free_m) / (truth.x_max_m - truth.x_free_m);
       r.l2_lo = std::min(r.l2_lo, l2);
       r.l2_hi = std::max(r.l2_hi, l2);
     }
