@@ -9,7 +9,7 @@ namespace clutch_hil::controller {
 
 AdapterState initial_adapter_state(const ClutchModelParams& c) {
   AdapterState a;
-  a.calibration = Theta0(c.k1_fill, c.k2_fill, c.f0_n, c.x_max_m - c.x_free_m);
+  a.calibration = Theta0(c.k1_fill, c.k2_fill, c.f0_n, region2_stroke_m(c));
   return a;
 }
 

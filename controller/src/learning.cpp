@@ -34,7 +34,7 @@ LearnedState learned_state_of(const ControllerParams& p, const ControllerState& 
   l.k1 = p.model.k1_fill;
   l.k2 = p.model.k2_fill;
   l.f0_n = p.model.f0_n;
-  l.stroke_m = p.model.x_max_m - p.model.x_free_m;
+  l.stroke_m = region2_stroke_m(p.model);
   l.eps_s_pa = s.theta1.eps_s_pa;
   l.p_s_pa = s.theta1.p_s_pa;
   l.s2_paps = s.theta1.s2_paps;

@@ -242,7 +242,7 @@ int main(int argc, char** argv) {
                    m.region3_driven ? fmt::format("{:.0f} kPa", m.region3_drive_margin_pa / 1e3) : std::string("off"),
                    m.torque_phase_to_plates ? ", torque phase to the plates" : "",
                    params.model.k1_fill, params.model.k2_fill, params.model.f0_n,
-                   1e3 * (params.model.x_max_m - params.model.x_free_m),
+                   1e3 * ctl::region2_stroke_m(params.model),
                    m.torque_dip_nm, m.torque_peak_nm, m.turbine_flare_radps, m.aborted ? " (" + m.abort_reason + ")" : "");
         std::fflush(stdout);
         if (lcm) {
@@ -267,7 +267,7 @@ int main(int argc, char** argv) {
           sm.k1 = params.model.k1_fill;
           sm.k2 = params.model.k2_fill;
           sm.f0_n = params.model.f0_n;
-          sm.stroke_m = params.model.x_max_m - params.model.x_free_m;
+          sm.stroke_m = ctl::region2_stroke_m(params.model);
           lcm->publish("SHIFT_SUMMARY", &sm);
         }
         if (writer) writer->submit(ctl::learned_state_of(params, state, adapter, learned_shifts, version));

@@ -39,7 +39,7 @@ double shaper_command(ShaperState& s, const EstimatorState& est, const ClutchMod
     if (p.adaptive) {
       const bool lower =
           p.boost_end_x_fraction > 0
-              ? est.region >= 2 && est.x_m <= model.x_free_m + p.boost_end_x_fraction * (model.x_max_m - model.x_free_m)
+              ? est.region >= 2 && est.x_m <= model.x_free_m + p.boost_end_x_fraction * region2_stroke_m(model)
               : est.region >= 2 && est.p_pa >= estimated_stroke_pressure_pa(model) - th.eps_s_pa;
       const bool learned_cap = th.boost_cap_s > 0;
       const double cap = (learned_cap ? th.boost_cap_s : p.first_boost_cap_s) * s.cap_scale;

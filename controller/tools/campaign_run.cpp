@@ -292,7 +292,7 @@ int main(int argc, char** argv) {
     // theta0 after this shift's learning (the adapter logs one state per update).
     if (!baseline && have && upd < log.size()) ++upd;
     const controller::Theta0 th = upd > 0 ? controller::Theta0(log[upd - 1].calibration.cwiseProduct(log[upd - 1].u))
-                                          : controller::Theta0(model.k1_fill, model.k2_fill, model.f0_n, model.x_max_m - model.x_free_m);
+                                          : controller::Theta0(model.k1_fill, model.k2_fill, model.f0_n, controller::region2_stroke_m(model));
     j["k1"] = th[0];
     j["k2"] = th[1];
     j["f0_n"] = th[2];

@@ -72,6 +72,9 @@ struct EstimatorState {
   uint32_t delay_head = 0;
 };
 
+// The Region-2 stroke L2 = x_max - x_free: the piston's travel from rest to the plates'
+// contact (the adapter's fourth theta0 entry, adapter.hpp).
+inline double region2_stroke_m(const ClutchModelParams& p) { return p.x_max_m - p.x_free_m; }
 // Quasi-static pressure of Regions 2-3 at piston position x, (2.13)/(2.14).
 double model_pressure_pa(const ClutchModelParams& p, double x_m);
 // The estimated stroke pressure, (2.6): what the piston needs to leave its rest.
