@@ -53,7 +53,8 @@ LATE_T23_S = 0.030   # a t23 read this far off the truth is a missed contact, no
 # dip, peak and energy are judged on the plant's truth (true_*); the controller's own figures
 # (from the torque observer and its torque estimate) are kept beside them.
 QUALITY = ["shift_time_s", "fill_delay_s", "true_torque_dip_nm", "true_torque_peak_nm", "turbine_flare_radps",
-           "true_clutch_energy_j", "torque_dip_nm", "torque_peak_nm", "clutch_energy_j", "over_boost_s"]
+           "true_clutch_energy_j", "torque_dip_nm", "torque_peak_nm", "clutch_energy_j", "over_boost_s",
+           "true_clutch_energy_ofg_held_j", "true_speed_change_s"]
 FLOW_DP_PA = 200e3
 # "After learning" is the last this many shifts of every run, pooled: one shift's dip
 # scatters by ~5 N m (sd), so the median of 25 last shifts alone moves by ~1.5 N m between
@@ -526,16 +527,22 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float | None,
                          f"{fmt(q['torque_dip_nm'])} | {fmt(q.get('over_boost_s'), 1e3)} | {drive(q)} |")
     lines += ["", f"## After learning minus the baseline (means of the last {LEARNED_SHIFTS} adaptive shifts of every run "
               "against all the baseline's shifts, +- 2 standard errors)", "",
-              "Negative is better for every column; '(better)' / '(worse)' where the difference exceeds 2 SE.", "",
-              "| plant | shift time ms | fill delay ms | dip N m | peak N m | flare rad/s | energy J |",
-              "|---|---|---|---|---|---|---|"]
+              "Negative is better for every column but the last; '(better)' / '(worse)' where the difference exceeds "
+              "2 SE. Where the energy went: 'of it, off-going held' is the part dissipated before the off-going "
+              "clutch broke away (the fill and hand-over, at full slip), the rest the speed change's; 'speed change' "
+              "is the plant's breakaway to lock-up, not judged (a longer change costs energy and spares the peak).", "",
+              "| plant | shift time ms | fill delay ms | dip N m | peak N m | flare rad/s | energy J "
+              "| of it, off-going held J | speed change ms |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for name, p in summary.items():
         d = p["learned_minus_baseline"]
         cells = []
         for q, scale, spec in (("shift_time_s", 1e3, ".0f"), ("fill_delay_s", 1e3, ".0f"), ("true_torque_dip_nm", 1, ".1f"),
                                ("true_torque_peak_nm", 1, ".1f"), ("turbine_flare_radps", 1, ".2f"),
-                               ("true_clutch_energy_j", 1, ".0f")):
+                               ("true_clutch_energy_j", 1, ".0f"), ("true_clutch_energy_ofg_held_j", 1, ".0f")):
             cells.append(verdict_cell(d.get(q), scale, spec))
+        change = d.get("true_speed_change_s")
+        cells.append("-" if change is None else f"{fmt(change['diff'], 1e3, '.1f')} +- {fmt(2 * change['se'], 1e3, '.1f')}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     by_oil = [(name, row) for name, p in summary.items() for row in (p.get("learned_minus_baseline_by_oil") or [])]
     if by_oil:

@@ -57,6 +57,7 @@ def test_campaign_writes_runs_summary_and_report(tmp_path):
     report = (out / "report.md").read_text()
     assert "thesis 56 %" in report and "thesis 57 %" in report
     assert "After learning minus the baseline" in report
+    assert "| energy J | of it, off-going held J | speed change ms |" in report
     assert "| boost end ms | Region-3 drive kPa |" in report
     assert "| t23 late | fills overdue |" in report
     assert "| plant | K1 across runs | K1 in a run | K2 across runs | K2 in a run |" in report
@@ -364,3 +365,32 @@ def test_the_report_is_made_again_from_run_folders_into_a_new_one(tmp_path):
     assert not (tmp_path / "bad").exists()
     p = subprocess.run([*hil[:3], str(tmp_path)], cwd=ROOT, capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "no runs/*.json (not a campaign folder)" in p.stderr, p.stderr
+
+
+def test_campaign_run_traces_the_shift_and_splits_its_energy_at_the_breakaway(tmp_path):
+    """--trace writes every tick of the shift; the energy the run reports is that trace's
+    integral, and its part while the off-going clutch held is the trace's up to the breakaway."""
+    import csv
+    trace = tmp_path / "t.csv"
+    r = subprocess.run([str(BUILD / "controller/campaign_run"), "--plant", "plant_rt/config/nominal.toml", "--shifts", "2",
+                        "--trace", str(trace)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    shifts = json.loads(r.stdout)["shifts"]
+    rows = list(csv.DictReader(trace.open()))
+    assert {int(x["shift"]) for x in rows} == {0, 1}
+    for sh in shifts:
+        mine = [x for x in rows if int(x["shift"]) == sh["index"]]
+        phases = [int(x["phase"]) for x in mine]
+        assert phases == sorted(phases) and phases[0] == 1 and phases[-1] == 5  # boost .. lock-up, in order
+        e = [abs(float(x["onc_torque_nm"]) * float(x["onc_slip_radps"])) * 0.002 for x in mine]
+        held = [abs(float(x["ofg_slip_radps"])) < 1.0 for x in mine]
+        # The trace's figures are rounded to 0.01 (1687.48 against 1687.50 J, 225.199 / 225.201 seen).
+        assert abs(sum(e) - sh["true_clutch_energy_j"]) < 1e-3 * sh["true_clutch_energy_j"]
+        assert abs(sum(v for v, h in zip(e, held) if h) - sh["true_clutch_energy_ofg_held_j"]) < 1.0
+        assert 0 < sh["true_clutch_energy_to_inertia_j"] < sh["true_clutch_energy_ofg_held_j"] < sh["true_clutch_energy_j"]
+        # The plant's events in order from the shift's start: plates, breakaway (within a few
+        # ms of each other either way), lock-up.
+        assert 0.1 < sh["true_t34_s"] < sh["true_lockup_s"] and abs(sh["true_breakaway_s"] - sh["true_t34_s"]) < 0.02
+        assert abs(sh["true_speed_change_s"] - (sh["true_lockup_s"] - sh["true_breakaway_s"])) < 1e-9
+    bad = run_one("--trace", str(tmp_path / "no" / "such" / "t.csv"))
+    assert bad.returncode == 2 and "--trace" in bad.stderr

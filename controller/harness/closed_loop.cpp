@@ -48,7 +48,10 @@ ClosedLoopResult run_closed_loop(ClosedLoopConfig cfg) {
         } else {
           quality.torque_dip_nm = std::max(quality.torque_dip_nm, quality.pre_shift_torque_nm - o.shaft_torque_nm);
           quality.torque_peak_nm = std::max(quality.torque_peak_nm, o.shaft_torque_nm - quality.pre_shift_torque_nm);
-          quality.clutch_energy_j += std::abs(o.onc.torque_nm * o.onc.slip_radps) * (sim.time_s() - last_tick_s);
+          const double de_j = std::abs(o.onc.torque_nm * o.onc.slip_radps) * (sim.time_s() - last_tick_s);
+          quality.clutch_energy_j += de_j;
+          if (cs.phase < controller::Phase::kInertia) quality.clutch_energy_to_inertia_j += de_j;
+          if (std::abs(o.ofg.slip_radps) < 1.0) quality.clutch_energy_ofg_held_j += de_j;
         }
       }
       was_shifting = shifting;

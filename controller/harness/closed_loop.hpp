@@ -23,6 +23,13 @@ struct TruthQuality {
   double torque_dip_nm = 0;   // output-shaft torque at the shift's start minus its minimum
   double torque_peak_nm = 0;  // its maximum minus the start's
   double clutch_energy_j = 0; // integral of |T_onc slip| over the shift
+  // Its part before the controller's inertia phase (fill and torque phase: the on-coming
+  // clutch at full slip), J; the rest is the inertia phase's and the lock-up's. Where a
+  // strategy's energy differs, this says whether the hand-over or the speed change did it.
+  double clutch_energy_to_inertia_j = 0;
+  // Its part while the off-going clutch still held (its slip under 1 rad/s): the on-coming
+  // clutch at full slip before the speed change could begin, J.
+  double clutch_energy_ofg_held_j = 0;
 };
 
 struct ShiftRecord {

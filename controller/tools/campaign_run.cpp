@@ -7,7 +7,9 @@
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cmath>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
@@ -122,6 +124,10 @@ int main(int argc, char** argv) {
       ->delimiter(',')
       ->check(CLI::Range(-39.0, 159.0));
   double pedal_pct = 0;
+  std::string trace_path;
+  app.add_option("--trace", trace_path,
+                 "write every control tick of the shifts (boost to lock-up) as CSV: the plant's truth and "
+                 "the controller's phase and commands");
   app.add_option("--pedal", pedal_pct, "the driver's pedal through the run, % (overrides the plant's sequence.pedal)")
       ->check(CLI::Range(1.0, 100.0));
   CLI11_PARSE(app, argc, argv);
@@ -182,6 +188,27 @@ int main(int argc, char** argv) {
     adapter.jacobian.method = *controller::jacobian_method_named(jacobian);
     cfg.after_shift = harness::learning_hook(adapter, &log);
   }
+  // The trace: what a calibrator plots to see where a shift's energy, dip or flare came from.
+  std::FILE* trace = nullptr;
+  if (!trace_path.empty()) {
+    trace = std::fopen(trace_path.c_str(), "w");
+    if (!trace) {
+      std::fprintf(stderr, "campaign_run: --trace %s: %s\n", trace_path.c_str(), std::strerror(errno));
+      return 2;
+    }
+    std::fprintf(trace,
+                 "shift,t_s,phase,onc_cmd_pa,ofg_cmd_pa,onc_chamber_pa,onc_region,onc_torque_nm,onc_slip_radps,"
+                 "ofg_torque_nm,ofg_slip_radps,turbine_torque_nm,shaft_torque_nm,engine_torque_nm\n");
+    cfg.on_tick = [trace](const plant::PlantSim& sim, const controller::ControllerState& cs,
+                          const controller::ControllerInputs& in) {
+      if (cs.phase < controller::Phase::kBoost || cs.phase > controller::Phase::kLockUp) return;
+      const plant::Outputs o = sim.truth();
+      std::fprintf(trace, "%d,%.4f,%d,%.0f,%.0f,%.0f,%d,%.2f,%.2f,%.2f,%.2f,%.2f,%.2f,%.2f\n", cs.current.index, in.t_s,
+                   static_cast<int>(cs.phase), cs.onc_cmd_pa, cs.ofg_cmd_pa, o.onc.chamber_pa, o.onc.region,
+                   o.onc.torque_nm, o.onc.slip_radps, o.ofg.torque_nm, o.ofg.slip_radps, o.turbine_torque_nm,
+                   o.shaft_torque_nm, o.engine_torque_nm);
+    };
+  }
   harness::ClosedLoopResult res;
   const auto wall0 = std::chrono::steady_clock::now();
   try {
@@ -191,6 +218,7 @@ int main(int argc, char** argv) {
     return 1;
   }
 
+  if (trace) std::fclose(trace);
   const double nan = std::numeric_limits<double>::quiet_NaN();
   json out;
   out["plant"] = plant_cfg;
@@ -289,6 +317,16 @@ int main(int argc, char** argv) {
     j["true_torque_dip_nm"] = s.truth_quality.torque_dip_nm;
     j["true_torque_peak_nm"] = s.truth_quality.torque_peak_nm;
     j["true_clutch_energy_j"] = s.truth_quality.clutch_energy_j;
+    j["true_clutch_energy_to_inertia_j"] = s.truth_quality.clutch_energy_to_inertia_j;
+    j["true_clutch_energy_ofg_held_j"] = s.truth_quality.clutch_energy_ofg_held_j;
+    // The plant's event times from the shift's start: the plates, the off-going clutch's
+    // breakaway (the speed change's start), lock-up.
+    auto since_start = [&](double t_s) { return num(t_s >= 0 ? t_s - m.start_s : nan); };
+    j["true_t34_s"] = since_start(s.truth.t34_s);
+    j["true_breakaway_s"] = since_start(s.truth.ofg_release_s);
+    j["true_lockup_s"] = since_start(s.truth.lockup_s);
+    j["true_speed_change_s"] =
+        num(s.truth.ofg_release_s >= 0 && s.truth.lockup_s >= 0 ? s.truth.lockup_s - s.truth.ofg_release_s : nan);
     // theta0 after this shift's learning (the adapter logs one state per update).
     if (!baseline && have && upd < log.size()) ++upd;
     const controller::Theta0 th = upd > 0 ? controller::Theta0(log[upd - 1].calibration.cwiseProduct(log[upd - 1].u))
