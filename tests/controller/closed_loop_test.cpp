@@ -437,7 +437,7 @@ TEST(ClosedLoop, AShortTorquePhaseWithItsLawHeldCutsTheDipAndKeepsTheOnsetRecord
 
 // The Region-3 drive (closed_loop.hpp, region3_drive_pa): once the model's t34 has held, the
 // piston is driven through Region 3 to the plates by the model, which shortens the crawl the
-// shaft's minimum grows with (the plant's truth) without a harder peak or more flare, and
+// shaft's minimum grows with (the plant's truth) without more flare (the peak: below), and
 // leaves the adapter's t34 evidence within the convergence rule.
 TEST(ClosedLoop, TheRegion3DriveCutsTheDipAndKeepsTheModelsT34) {
   struct Figures {
@@ -482,7 +482,11 @@ TEST(ClosedLoop, TheRegion3DriveCutsTheDipAndKeepsTheModelsT34) {
   // 45.5 -> 42.0 N m here at 100 kPa (full campaign, last 10 shifts, against the baseline:
   // -1.2 to -3.0 N m on all nine plants, where with the fixed 70 kPa drive four were worse)
   EXPECT_LT(on.dip_nm, off.dip_nm - 2.0);
-  EXPECT_LT(on.peak_nm, off.peak_nm);
+  // The peak: with the one ramp the drive's earlier plates lengthened the speed change and
+  // lowered it. Re-aimed (the default since session 23) the reference stands less far along
+  // at the earlier breakaway and its change from there is steeper: 137.9 against 135.2 N m,
+  // the price of the 3.9 N m of dip.
+  EXPECT_LT(on.peak_nm, off.peak_nm + 4.0);
   EXPECT_LT(on.flare_radps, off.flare_radps + 0.5);
   EXPECT_LT(on.abs_e34_s, 0.005);
 }
@@ -508,6 +512,10 @@ TEST(ClosedLoop, TheRegion3DrivesMarginComesDownWhereTheModelMissesTheDrivenT34)
     cfg.plant.sequence.repetitions = 20;
     cfg.plant.onc.x_free_m *= 0.9;
     cfg.controller.loops.region3_drive_step_down_pa = step_down_pa;
+    // The premise (the model missing a hard-driven crawl's t34) was built with the phase's
+    // one ramp. Re-aimed (the default since session 23) the fixed margin misses 10 of 64 and
+    // the learned one 10 too: there the margin's learning no longer pays.
+    cfg.controller.loops.speed_change_reaim = false;
     auto learn = learning_from(cfg, k1_scale, k2_scale, /*adapt_stroke=*/false);
     Figures f;
     cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
@@ -650,6 +658,11 @@ TEST(ClosedLoop, TheTorqueLoopsIntegralWaitsForTheDetectedContact) {
       cfg.plant.onc.x_free_m *= 0.9;
       cfg.controller.loops.torque_pi_waits_for_contact = waits;
       cfg.controller.shaper.adaptive = false;
+      // The baseline's gain was measured with the phase's one ramp. With the speed change
+      // re-aimed (the default since session 23) it goes: 37.8 N m always against 37.2 never,
+      // as the one ramp's shorter, harder change after the baseline's late plates was part
+      // of what the wait gained.
+      cfg.controller.loops.speed_change_reaim = false;
       const auto r = harness::run_closed_loop(cfg);
       EXPECT_EQ(r.shifts.size(), 8u);
       for (const auto& s : r.shifts) {
@@ -868,7 +881,9 @@ TEST(ClosedLoop, TheRegion3DriveKeepsATrustInEachOil) {
 // it loose 10-22 ms later, t34 was read at that breakaway, and the drive's margin learned
 // down on the miss, which lengthened the next tie-up. Timed from the release, the driven
 // shifts meet a clutch that lets go at the plates (x_max -10 %, the traced plant; shifts
-// 9-29 in 95 and 110 degC oil).
+// 9-29 in 95 and 110 degC oil). With the speed change re-aimed (the default since session
+// 23) the untimed tie-up is shorter, 4.0 ms against 0.7 timed, and the wait's dip 45.4
+// against 47.9 N m (with the one ramp, L2 held: 13.3 against 0.7 ms, 34.2 / 42.2 N m).
 TEST(ClosedLoop, TheRegion3DriveWaitsForTheOffGoingClutchsRelease) {
   struct Figures {
     int driven = 0;
@@ -904,10 +919,10 @@ TEST(ClosedLoop, TheRegion3DriveWaitsForTheOffGoingClutchsRelease) {
   const Figures timed = run(controller::ClosedLoopParams{}.region3_drive_after_release_s), untimed = run(0);
   ASSERT_GE(timed.driven, 6);
   ASSERT_GE(untimed.driven, 6);
-  EXPECT_GT(untimed.tie_up_ms, 5.0);
+  EXPECT_GT(untimed.tie_up_ms, 3.0);
   EXPECT_LT(timed.tie_up_ms, 0.5 * untimed.tie_up_ms);
   EXPECT_LT(timed.det_err_t34_ms, 0.5 * untimed.det_err_t34_ms);
-  EXPECT_LT(timed.dip_nm, untimed.dip_nm - 3.0);
+  EXPECT_LT(timed.dip_nm, untimed.dip_nm - 1.5);
 }
 
 // The feed-forward sized for the speed change as it is asked for
@@ -924,6 +939,10 @@ TEST(ClosedLoop, TheSpeedChangesFeedForwardSharpensTheBreakawaysT34) {
       cfg.plant.onc.k_iso_npm *= 0.9;
       cfg.plant.sequence.repetitions = 30;
       cfg.controller.loops.speed_change_s = speed_change_s;
+      // Measured with the phase's one ramp, where the feed-forward's size is what sharpens
+      // the step. Re-aimed (the default since session 23) the reference's own push after the
+      // breakaway does much of it: p90 2.9 ms sized against 3.1 at the phase's time.
+      cfg.controller.loops.speed_change_reaim = false;
       cfg.after_shift = learning_from(cfg, 0.71, 1.0);
       const auto r = harness::run_closed_loop(cfg);
       EXPECT_EQ(r.shifts.size(), 30u);

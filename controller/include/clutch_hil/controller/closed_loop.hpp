@@ -111,16 +111,22 @@ struct ClosedLoopParams {
   // time at that rate, back from now). Before that the phase's ramp stands: its PI, winding
   // up against the held clutch, is what pushes an undriven piston to the plates (with the
   // reference held at ratio_1 until the change, t34 came ~25 ms later and the dips were
-  // 62-68 N m against 48-52; traced). Not the default, as it moves the reference: the one
-  // ramp gives a shift whose plates come late into the phase (the baseline's, 70-80 ms in
-  // against a learned shift's 55-60) a shorter, harder change, and re-aimed the two run alike
-  // (x_free +10 %, test TheReaimedSpeedChangeRunsLearnedAndBaselineShiftsAlike: breakaway to
-  // lock-up 274 / 283 ms learned / baseline against 273 / 263, peaks 138.0 / 138.6 N m
-  // against 135.9 / 143.1, the baseline's energy 1699 against 1671 J). Campaign at 80 degC
-  // (/tmp/sc25_one against /tmp/sc25nr_one): the learned peak 1-4 N m higher, the baseline's
-  // 1-4 lower, energies within ~15 J; learned minus baseline energy -43..+23 J (worse on two
-  // plants) against -35..+36 (worse on three), the peak -0.2..-2.8 N m against -2.2..-6.5.
-  bool speed_change_reaim = false;
+  // 62-68 N m against 48-52; traced). With the one ramp a shift's speed change took whatever
+  // the ramp had left at the breakaway, so its length followed the fill: the plates came
+  // later into the phase on a baseline shift (nominal, traced with campaign_run --trace: 68
+  // ms in against a learned shift's 54) and its change was shorter and harder (277 against
+  // 287 ms), which cost the learned shifts 35 J (~6 J per ms of the breakaway's lead) and
+  // spared their peak. Re-aimed, the two changes run alike (test
+  // TheReaimedSpeedChangeRunsLearnedAndBaselineShiftsAlike), and the comparison is of the
+  // fills. The default since session 23: full campaign at 25 % (/tmp/s23/reaim against
+  // /tmp/s23/n25), learned minus baseline on nominal: energy +2.5 +- 4.0 J against +15.7 +-
+  // 4.7 (the "no worse on nominal"), peak +0.2 +- 0.3 N m against -4.8, dip -2.0
+  // against -2.2; energy -21..+21 J (worse on K_is +10 % +21, x_free +10 % +15) against
+  // -17..+44 (worse on five); the peak better on six by 0.5-1.4 N m against all nine by
+  // 2.9-6.3; converged 225 / 225 either way. Oils in turn (/tmp/s23/rcyc): the learned
+  // energy in the same oil no worse on any plant and oil (-5..+7 J at 80 degC, 45-350 J less
+  // at 95 and 110), 225 / 222 (the one ramp's 225 / 224, session 22).
+  bool speed_change_reaim = true;
   double speed_change_slip_radps = 5.0;
   double kp_torque_papnm = 600, ki_torque_papnms = 15000;
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;
