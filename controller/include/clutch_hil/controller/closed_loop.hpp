@@ -119,13 +119,14 @@ struct ClosedLoopParams {
   // spared their peak. Re-aimed, the two changes run alike (test
   // TheReaimedSpeedChangeRunsLearnedAndBaselineShiftsAlike), and the comparison is of the
   // fills. The default since session 23: full campaign at 25 % (/tmp/s23/reaim against
-  // /tmp/s23/n25), learned minus baseline on nominal: energy +2.5 +- 4.0 J against +15.7 +-
-  // 4.7 (the "no worse on nominal"), peak +0.2 +- 0.3 N m against -4.8, dip -2.0
-  // against -2.2; energy -21..+21 J (worse on K_is +10 % +21, x_free +10 % +15) against
-  // -17..+44 (worse on five); the peak better on six by 0.5-1.4 N m against all nine by
-  // 2.9-6.3; converged 225 / 225 either way. Oils in turn (/tmp/s23/rcyc): the learned
-  // energy in the same oil no worse on any plant and oil (-5..+7 J at 80 degC, 45-350 J less
-  // at 95 and 110), 225 / 222 (the one ramp's 225 / 224, session 22).
+  // /tmp/s23/n25), learned minus baseline on nominal (+- 2 SE): energy +2 +- 8 J against
+  // +16 +- 9 (the "no worse on nominal"), peak +0.2 +- 0.7 N m against -4.8, dip
+  // -2.0 against -2.2; energy -21..+21 J (worse on K_is +10 % +21, x_free +10 % +15) against
+  // -17..+44 (worse on five); the peak better on four by 1.1-1.4 N m, equal on five, against
+  // all nine by 2.9-6.3; converged 225 / 225 either way. Oils in turn (/tmp/s23/rcyc): the learned
+  // energy in the same oil worse by 2 SE on no plant and oil (-24..+7 J at 80 degC, up to
+  // 350 J less in hot oil), 225 / 222 (the one ramp's 225 / 224, session 22). 40 %: 225 /
+  // 225 against 222 / 224.
   bool speed_change_reaim = true;
   double speed_change_slip_radps = 5.0;
   double kp_torque_papnm = 600, ki_torque_papnms = 15000;
