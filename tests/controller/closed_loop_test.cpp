@@ -483,9 +483,9 @@ TEST(ClosedLoop, TheRegion3DriveCutsTheDipAndKeepsTheModelsT34) {
   // -1.2 to -3.0 N m on all nine plants, where with the fixed 70 kPa drive four were worse)
   EXPECT_LT(on.dip_nm, off.dip_nm - 2.0);
   // The peak: with the one ramp the drive's earlier plates lengthened the speed change and
-  // lowered it. Re-aimed (the default since session 23) the reference stands less far along
-  // at the earlier breakaway and its change from there is steeper: 137.9 against 135.2 N m,
-  // the price of the 3.9 N m of dip.
+  // lowered it. Re-aimed (the default since session 23) it is 137.9 against 135.2 N m, the
+  // price of the 3.9 N m of dip (likely, not traced: the reference stands less far along at
+  // the earlier breakaway, so its change from there is steeper).
   EXPECT_LT(on.peak_nm, off.peak_nm + 4.0);
   EXPECT_LT(on.flare_radps, off.flare_radps + 0.5);
   EXPECT_LT(on.abs_e34_s, 0.005);
@@ -883,7 +883,7 @@ TEST(ClosedLoop, TheRegion3DriveKeepsATrustInEachOil) {
 // shifts meet a clutch that lets go at the plates (x_max -10 %, the traced plant; shifts
 // 9-29 in 95 and 110 degC oil). With the speed change re-aimed (the default since session
 // 23) the untimed tie-up is shorter, 4.0 ms against 0.7 timed, and the wait's dip 45.4
-// against 47.9 N m (with the one ramp, L2 held: 13.3 against 0.7 ms, 34.2 / 42.2 N m).
+// against 47.9 N m (with the one ramp, L2 held: a tie-up of 13.3 against 0.7 ms).
 TEST(ClosedLoop, TheRegion3DriveWaitsForTheOffGoingClutchsRelease) {
   struct Figures {
     int driven = 0;
@@ -939,9 +939,9 @@ TEST(ClosedLoop, TheSpeedChangesFeedForwardSharpensTheBreakawaysT34) {
       cfg.plant.onc.k_iso_npm *= 0.9;
       cfg.plant.sequence.repetitions = 30;
       cfg.controller.loops.speed_change_s = speed_change_s;
-      // Measured with the phase's one ramp, where the feed-forward's size is what sharpens
-      // the step. Re-aimed (the default since session 23) the reference's own push after the
-      // breakaway does much of it: p90 2.9 ms sized against 3.1 at the phase's time.
+      // Measured with the phase's one ramp. Re-aimed (the default since session 23) the
+      // sizing's gain is 0.2 ms (p90 2.9 sized against 3.1 at the phase's time; not traced
+      // why).
       cfg.controller.loops.speed_change_reaim = false;
       cfg.after_shift = learning_from(cfg, 0.71, 1.0);
       const auto r = harness::run_closed_loop(cfg);
