@@ -79,3 +79,8 @@ add_pytest(py_hil_campaign test_hil_campaign.py integration)
 add_pytest(py_hil_vcan test_hil_vcan.py vcan)
 add_pytest(py_hil_hub test_hil_hub.py integration)
 add_pytest(py_bench test_bench.py integration)
+# Both run the plant in real time on a 2 ms period. Beside another test on a 2-core machine
+# its wake-ups came up to 75 ms late (CI, py_hil_hub beside py_bench and
+# py_controller_process: 5922 of 15979 ticks late), past the controller's 20 ms staleness,
+# so the controller rightly abandoned the shifts. Alone they keep the period.
+set_tests_properties(py_hil_hub py_bench PROPERTIES RUN_SERIAL TRUE)

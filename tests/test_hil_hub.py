@@ -7,6 +7,7 @@
   period, when the plant holds the previous command one tick longer).
 """
 import pathlib
+import re
 import subprocess
 import sys
 import time
@@ -54,6 +55,17 @@ def run(bus, tmp_path, mode, tag, seed=7):
     return states, sums, perr
 
 
+def starved(plant_stderr):
+    """What the plant said of its schedule: the controller abandons a shift on inputs 20 ms
+    stale, so a wake-up later than that is the host's, not the bench's."""
+    m = re.search(r"(\d+) ticks, (\d+) late; wake-up jitter .* max ([\d.]+) us", plant_stderr)
+    if not m:
+        return "the plant printed no schedule report"
+    ticks, late, worst_us = int(m.group(1)), int(m.group(2)), float(m.group(3))
+    verdict = "the host starved the plant" if worst_us > 20e3 else "the plant kept its period"
+    return f"{verdict}: {late} of {ticks} ticks late, latest wake-up {worst_us / 1e3:.1f} ms"
+
+
 def without_utime(msg):
     msg.utime = 0
     return msg.encode()
@@ -76,7 +88,8 @@ def test_realtime_and_lockstep_agree_on_the_shift_figures(hub, tmp_path):
     assert "mode realtime" in perr
     worst = {k: 0.0 for k in TOLERANCE}
     for a, b in zip(lock, real):
-        assert not a.aborted and not b.aborted, (a.abort_reason, b.abort_reason)
+        assert not a.aborted, a.abort_reason
+        assert not b.aborted, (b.abort_reason, starved(perr))
         for k in TOLERANCE:
             worst[k] = max(worst[k], abs(getattr(a, k) - getattr(b, k)))
     print("real time vs lockstep, worst difference per figure:",
