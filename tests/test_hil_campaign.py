@@ -395,5 +395,15 @@ def test_campaign_run_traces_the_shift_and_splits_its_energy_at_the_breakaway(tm
         # ms of each other either way), lock-up.
         assert 0.1 < sh["true_t34_s"] < sh["true_lockup_s"] and abs(sh["true_breakaway_s"] - sh["true_t34_s"]) < 0.02
         assert abs(sh["true_speed_change_s"] - (sh["true_lockup_s"] - sh["true_breakaway_s"])) < 1e-9
+        # What the controller saw and concluded: the detected t34 as the run reports it, set
+        # once and kept; the model at the plates; the off-going slip from the speed frames
+        # within their noise of the truth (edge jitter and tooth spacing: ~1-2 rad/s).
+        det = [float(x["detected_t34_s"]) for x in mine]
+        first = next(i for i, v in enumerate(det) if v >= 0)
+        assert all(v < 0 for v in det[:first]) and len(set(det[first:])) == 1
+        assert abs(det[first] - (sh["true_t34_s"] + sh["det_err_t34_s"])) < 1e-4
+        assert int(mine[-1]["model_region"]) == 4 and float(mine[-1]["model_x_m"]) == 0
+        seen_err = [abs(float(x["seen_ofg_slip_radps"]) - float(x["ofg_slip_radps"])) for x in mine]
+        assert sorted(seen_err)[len(seen_err) // 2] < 2.0, sorted(seen_err)[len(seen_err) // 2]
     bad = run_one("--trace", str(tmp_path / "no" / "such" / "t.csv"))
     assert bad.returncode == 2 and "--trace" in bad.stderr
