@@ -110,11 +110,23 @@ Theta1 learn_region3_drive(const Theta1& th, const ShiftSummary& m, const Closed
     });
     c.margin_pa = nearest->margin_pa;
   }
-  const bool held = !m.aborted && m.t34_s >= 0 && m.t34_hat_s >= 0 && std::abs(m.t34_hat_s - m.t34_s) <= p.region3_drive_trust_s;
+  const double miss_s = m.t34_hat_s - m.t34_s;  // > 0: the plates came before the model said (or it never got there)
+  const bool held = !m.aborted && m.t34_s >= 0 && m.t34_hat_s >= 0 && std::abs(miss_s) <= p.region3_drive_trust_s;
   if (m.region3_driven && !m.aborted && m.t34_s >= 0) {
+    // Only a driven piston that beat the model to the plates says the drive was too hard.
+    // A t34 read after the model's is a slower piston or a tie-up: the off-going clutch,
+    // still holding at the plates, breaks away late and t34 is read at its breakaway. With
+    // the symmetric rule such reads lowered the margin, and the runs on x_free -10 % that
+    // they had lowered (70-87 kPa) tied up 4-7 ms a shift while the adapter followed the
+    // late reads (the model 4-7 ms after the true t34); runs held at 100 kPa did not.
+    // Traced, one shift of each: 80 kPa, plates 42 ms after the release, the on-coming
+    // clutch's step 80 N m against the off-going one's ~20, a 7 ms tie-up; 100 kPa, 50 ms,
+    // 94 N m, none. Which of the two (the step or the later plates) frees it is not
+    // separated: held at 60 / 70 kPa from a calibrated start, the driven shifts tie up 1.3 /
+    // 1.9 ms (median, 2 seeds x 14 shifts) against 1.1 at 100 kPa.
     const double margin = bounded_margin_pa(&c, p);
-    c.margin_pa = held ? std::min(margin + p.region3_drive_step_up_pa, std::max(0.0, p.region3_drive_pa))
-                       : std::max(0.0, margin - p.region3_drive_step_down_pa);
+    if (held) c.margin_pa = std::min(margin + p.region3_drive_step_up_pa, std::max(0.0, p.region3_drive_pa));
+    else if (miss_s > 0 || m.t34_hat_s < 0) c.margin_pa = std::max(0.0, margin - p.region3_drive_step_down_pa);
   }
   c.trusted = held;
   c.oil_c = m.oil_temp_c;

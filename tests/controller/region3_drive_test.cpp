@@ -1,8 +1,9 @@
 // The Region-3 drive's adaptive table over the oil (closed_loop.hpp, shift_controller.hpp
-// learn_region3_drive): in each oil's cell a driven shift whose model t34 missed the detected
-// one lowers the margin, one that held raises it slowly, an undriven or aborted shift leaves
-// it, and the configured margin bounds it both as the start and as the ceiling; the trust
-// holds in the oil it was earned in, and each oil keeps its own.
+// learn_region3_drive): in each oil's cell a driven shift whose model t34 came more than the
+// trust after the detected one lowers the margin, one that held raises it slowly, one read
+// after the model's and an undriven or aborted shift leave it, and the configured margin
+// bounds it both as the start and as the ceiling; the trust holds in the oil it was earned
+// in, and each oil keeps its own.
 #include "clutch_hil/controller/shift_controller.hpp"
 
 #include <gtest/gtest.h>
@@ -54,9 +55,32 @@ TEST(Region3Drive, AMissLowersTheMarginAHoldRaisesItSlowly) {
   EXPECT_TRUE(region3_drive_trusted(th, 80, p));
   for (int i = 0; i < 30; ++i) th = learn_region3_drive(th, shift(true, 0.0), p);
   EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 100e3);  // never above the configured margin
-  for (int i = 0; i < 10; ++i) th = learn_region3_drive(th, shift(true, -0.008), p);
+  for (int i = 0; i < 10; ++i) th = learn_region3_drive(th, shift(true, 0.008), p);
   EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 0);  // nor below nothing
   EXPECT_EQ(th.region3_drive_cells.size(), 1u);  // one oil, one cell
+}
+
+// A t34 read after the model's on a driven shift is no sign of too hard a drive: at a low
+// margin it is the off-going clutch holding against too small a step at the plates (a
+// tie-up), which a lower margin would lengthen. The trust goes (the next shift is not
+// driven); the margin stays.
+TEST(Region3Drive, AT34ReadAfterTheModelsLeavesTheMarginAndTakesTheTrust) {
+  ClosedLoopParams p;
+  p.region3_drive_pa = 100e3;
+  p.region3_drive_step_down_pa = 15e3;
+  p.region3_drive_step_up_pa = 1e3;
+  p.region3_drive_trust_s = 0.005;
+  Theta1 th;
+  th = learn_region3_drive(th, shift(true, 0.009), p);  // model late: the drive beat it
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 85e3);
+  th = learn_region3_drive(th, shift(true, -0.010), p);  // model early: read late, tie-up or slow
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 85e3);
+  EXPECT_FALSE(region3_drive_trusted(th, 80, p));
+  ShiftSummary no_model = shift(true, 0.0);
+  no_model.t34_hat_s = -1;  // the model never reached the plates the clutch did
+  th = learn_region3_drive(th, no_model, p);
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 70e3);
+  EXPECT_FALSE(region3_drive_trusted(th, 80, p));
 }
 
 // The trust is where the model put the plates in that oil: a shift in other oil is not

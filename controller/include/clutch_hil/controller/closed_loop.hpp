@@ -177,8 +177,10 @@ struct ClosedLoopParams {
   // trust keeps it off models that do not know where the plates are.
   // The margin is learned per plant (Theta1::region3_drive_margin_pa, learn_region3_drive):
   // it starts at region3_drive_pa and is also bounded by it; a driven shift whose model t34
-  // missed the detected one by more than the trust lowers it by region3_drive_step_down_pa,
-  // one that held raises it by region3_drive_step_up_pa. Why learned: 100 kPa cut the
+  // came more than the trust after the detected one (the piston driven to the plates before
+  // the model said) lowers it by region3_drive_step_down_pa, one that held raises it by
+  // region3_drive_step_up_pa, and one whose t34 was read after the model's leaves it (a
+  // tie-up reads t34 late; learn_region3_drive says why, session 24). Why learned: 100 kPa cut the
   // learned dip by 3-7 N m on every plant, but on x_free -10 % (whose Region-3 length the
   // model does not adapt: it fits the undriven crawl through K1, K2) the model puts a
   // hard-driven crawl's t34 ~10 ms late, and driven and undriven shifts then disagree
