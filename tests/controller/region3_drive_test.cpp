@@ -21,6 +21,15 @@ ShiftSummary shift(bool driven, double model_minus_detected_t34_s, double oil_c 
   m.oil_temp_c = oil_c;
   return m;
 }
+// The margin's steps as calibrated: 100 kPa to start, 15 down, 1 up, a 5 ms trust.
+ClosedLoopParams stepping() {
+  ClosedLoopParams p;
+  p.region3_drive_pa = 100e3;
+  p.region3_drive_step_down_pa = 15e3;
+  p.region3_drive_step_up_pa = 1e3;
+  p.region3_drive_trust_s = 0.005;
+  return p;
+}
 }  // namespace
 
 TEST(Region3Drive, StartsAtTheConfiguredMarginWhichAlsoBoundsWhatIsLearned) {
@@ -38,11 +47,7 @@ TEST(Region3Drive, StartsAtTheConfiguredMarginWhichAlsoBoundsWhatIsLearned) {
 }
 
 TEST(Region3Drive, AMissLowersTheMarginAHoldRaisesItSlowly) {
-  ClosedLoopParams p;
-  p.region3_drive_pa = 100e3;
-  p.region3_drive_step_down_pa = 15e3;
-  p.region3_drive_step_up_pa = 1e3;
-  p.region3_drive_trust_s = 0.005;
+  const ClosedLoopParams p = stepping();
   Theta1 th;
   th = learn_region3_drive(th, shift(true, 0.009), p);  // driven, model 9 ms late
   EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 85e3);
@@ -65,11 +70,7 @@ TEST(Region3Drive, AMissLowersTheMarginAHoldRaisesItSlowly) {
 // tie-up), which a lower margin would lengthen. The trust goes (the next shift is not
 // driven); the margin stays.
 TEST(Region3Drive, AT34ReadAfterTheModelsLeavesTheMarginAndTakesTheTrust) {
-  ClosedLoopParams p;
-  p.region3_drive_pa = 100e3;
-  p.region3_drive_step_down_pa = 15e3;
-  p.region3_drive_step_up_pa = 1e3;
-  p.region3_drive_trust_s = 0.005;
+  const ClosedLoopParams p = stepping();
   Theta1 th;
   th = learn_region3_drive(th, shift(true, 0.009), p);  // model late: the drive beat it
   EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 85e3);
