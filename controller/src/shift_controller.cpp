@@ -117,8 +117,9 @@ Theta1 learn_region3_drive(const Theta1& th, const ShiftSummary& m, const Closed
     // A t34 read after the model's is a slower piston or a tie-up: the off-going clutch,
     // still holding at the plates, breaks away late and t34 is read at its breakaway. With
     // the symmetric rule such reads lowered the margin, and the runs on x_free -10 % that
-    // they had lowered (70-87 kPa) tied up 4-7 ms a shift while the adapter followed the
-    // late reads (the model 4-7 ms after the true t34); runs held at 100 kPa did not.
+    // they had lowered (60-86 kPa, median of shifts 10-29) tied up 2.6-4.1 ms at the run's
+    // median, 5-11 of those 20 shifts over 4 ms, while the adapter followed the late reads
+    // (the model 3-6 ms after the true t34); runs held at 100 kPa had none over 4 ms.
     // Traced, one shift of each: 80 kPa, plates 42 ms after the release, the on-coming
     // clutch's step 80 N m against the off-going one's ~20, a 7 ms tie-up; 100 kPa, 50 ms,
     // 94 N m, none. Which of the two (the step or the later plates) frees it is not
