@@ -58,7 +58,7 @@ def run(bus, tmp_path, mode, tag, seed=7):
 def starved(plant_stderr):
     """What the plant said of its schedule: the controller abandons a shift on inputs 20 ms
     stale, so a wake-up later than that is the host's, not the bench's."""
-    m = re.search(r"(\d+) ticks, (\d+) late; wake-up jitter .* max ([\d.]+) us", plant_stderr)
+    m = re.search(r"(\d+) ticks, (\d+) late; wake-up jitter .*? max ([\d.]+) us", plant_stderr)
     if not m:
         return "the plant printed no schedule report"
     ticks, late, worst_us = int(m.group(1)), int(m.group(2)), float(m.group(3))

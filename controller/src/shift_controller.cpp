@@ -110,7 +110,7 @@ Theta1 learn_region3_drive(const Theta1& th, const ShiftSummary& m, const Closed
     });
     c.margin_pa = nearest->margin_pa;
   }
-  const double miss_s = m.t34_hat_s - m.t34_s;  // > 0: the plates came before the model said (or it never got there)
+  const double miss_s = m.t34_hat_s - m.t34_s;  // > 0: the plates came before the model said
   const bool held = !m.aborted && m.t34_s >= 0 && m.t34_hat_s >= 0 && std::abs(miss_s) <= p.region3_drive_trust_s;
   if (m.region3_driven && !m.aborted && m.t34_s >= 0) {
     // Only a driven piston that beat the model to the plates says the drive was too hard.

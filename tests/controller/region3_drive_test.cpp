@@ -65,10 +65,11 @@ TEST(Region3Drive, AMissLowersTheMarginAHoldRaisesItSlowly) {
   EXPECT_EQ(th.region3_drive_cells.size(), 1u);  // one oil, one cell
 }
 
-// A t34 read after the model's on a driven shift is no sign of too hard a drive: at a low
-// margin it is the off-going clutch holding against too small a step at the plates (a
-// tie-up), which a lower margin would lengthen. The trust goes (the next shift is not
-// driven); the margin stays.
+// A t34 read after the model's on a driven shift is no sign of too hard a drive: it is a
+// slower piston or a tie-up (the off-going clutch still holding at the plates, t34 read at
+// its late breakaway), and lowering the margin on such reads bred tie-ups on x_free -10 %
+// (learn_region3_drive says what was measured). The trust goes (the next shift is not
+// driven); the margin stays. A model that never reached the plates still lowers it.
 TEST(Region3Drive, AT34ReadAfterTheModelsLeavesTheMarginAndTakesTheTrust) {
   const ClosedLoopParams p = stepping();
   Theta1 th;
