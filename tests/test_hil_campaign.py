@@ -405,5 +405,11 @@ def test_campaign_run_traces_the_shift_and_splits_its_energy_at_the_breakaway(tm
         assert int(mine[-1]["model_region"]) == 4 and float(mine[-1]["model_x_m"]) == 0
         seen_err = [abs(float(x["seen_ofg_slip_radps"]) - float(x["ofg_slip_radps"])) for x in mine]
         assert sorted(seen_err)[len(seen_err) // 2] < 2.0, sorted(seen_err)[len(seen_err) // 2]
+        # The off-going clutch's chamber and capacity: slipping, it carries its capacity;
+        # released at the hand-over, its chamber only drains from there.
+        slipping = [x for x in mine if abs(float(x["ofg_slip_radps"])) >= 1.0]
+        assert slipping and all(abs(abs(float(x["ofg_torque_nm"])) - float(x["ofg_capacity_nm"])) < 0.02 for x in slipping)
+        chamber = [float(x["ofg_chamber_pa"]) for x in mine if int(x["phase"]) >= 4]
+        assert chamber[0] > chamber[-1] and all(b <= a + 1.0 for a, b in zip(chamber, chamber[1:]))
     bad = run_one("--trace", str(tmp_path / "no" / "such" / "t.csv"))
     assert bad.returncode == 2 and "--trace" in bad.stderr

@@ -198,7 +198,7 @@ int main(int argc, char** argv) {
     }
     std::fprintf(trace,
                  "shift,t_s,phase,onc_cmd_pa,ofg_cmd_pa,onc_chamber_pa,onc_region,onc_torque_nm,onc_slip_radps,"
-                 "ofg_torque_nm,ofg_slip_radps,turbine_torque_nm,shaft_torque_nm,engine_torque_nm,"
+                 "ofg_torque_nm,ofg_slip_radps,ofg_chamber_pa,ofg_capacity_nm,turbine_torque_nm,shaft_torque_nm,engine_torque_nm,"
                  "seen_ofg_slip_radps,model_region,model_x_m,detected_t23_s,detected_t34_s\n");
     // After the plant's truth, what the controller saw and concluded at that tick: the
     // off-going slip from its speed frames (what the breakaway is found on), the model's
@@ -209,10 +209,10 @@ int main(int argc, char** argv) {
       if (cs.phase < controller::Phase::kBoost || cs.phase > controller::Phase::kLockUp) return;
       const plant::Outputs o = sim.truth();
       const auto from_start = [&](double t_s) { return t_s < 0 ? -1.0 : t_s - cs.current.start_s; };
-      std::fprintf(trace, "%d,%.4f,%d,%.0f,%.0f,%.0f,%d,%.2f,%.2f,%.2f,%.2f,%.2f,%.2f,%.2f,%.2f,%d,%.6f,%.4f,%.4f\n",
+      std::fprintf(trace, "%d,%.4f,%d,%.0f,%.0f,%.0f,%d,%.2f,%.2f,%.2f,%.2f,%.0f,%.2f,%.2f,%.2f,%.2f,%.2f,%d,%.6f,%.4f,%.4f\n",
                    cs.current.index, in.t_s, static_cast<int>(cs.phase), cs.onc_cmd_pa, cs.ofg_cmd_pa,
                    o.onc.chamber_pa, o.onc.region, o.onc.torque_nm, o.onc.slip_radps, o.ofg.torque_nm,
-                   o.ofg.slip_radps, o.turbine_torque_nm, o.shaft_torque_nm, o.engine_torque_nm,
+                   o.ofg.slip_radps, o.ofg.chamber_pa, o.ofg.capacity_nm, o.turbine_torque_nm, o.shaft_torque_nm, o.engine_torque_nm,
                    in.turbine_radps - ratio_1 * in.output_radps, cs.est.region, cs.est.x_m,
                    from_start(cs.detector.t23_s), from_start(cs.detector.t34_s));
     };
