@@ -63,6 +63,10 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "live_turbine_torque_tau", Dim::kTime, &p.loops.live_turbine_torque_tau_s},
       {"loops", "ofg_overpower", Dim::kDimensionless, &p.loops.ofg_overpower},  // times the venting off-going capacity
       {"loops", "ofg_floor", Dim::kTorque, &p.loops.ofg_floor_nm},
+      {"loops", "ofg_drag_ff", Dim::kDimensionless, &p.loops.ofg_drag_ff},  // times the draining off-going capacity
+      {"loops", "ofg_drain", Dim::kTorque, &p.loops.ofg_drain_nm},
+      {"loops", "ofg_drain_time", Dim::kTime, &p.loops.ofg_drain_s},
+      {"loops", "ofg_drain_visc_exponent", Dim::kDimensionless, &p.loops.ofg_drain_visc_exponent},
       {"loops", "region3_drive", Dim::kPressure, &p.loops.region3_drive_pa},
       {"loops", "region3_drive_step_down", Dim::kPressure, &p.loops.region3_drive_step_down_pa},
       {"loops", "region3_drive_oil_band", Dim::kTemperature, &p.loops.region3_drive_oil_band_c},

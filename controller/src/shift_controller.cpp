@@ -471,6 +471,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.phase_start_s = in.t_s;
         s.t_inertia_start_s = in.t_s;
         s.t_speed_change_s = -1;
+        s.ofg_slipping = false;
         s.w_o_at_inertia = in.output_radps;
         // The turbine torque now: the converter has answered the drag, so the frozen value
         // is several N m low. The off-going clutch still carries it less the on-coming's.
@@ -536,12 +537,24 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
         const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / change_s;  // rad/s^2
         double tt_ff = tt;
+        // Dragging, not holding: before its breakaway the off-going clutch carries what the
+        // on-coming one does not (and at low pedal the on-coming clutch takes it all in
+        // Region 3: a push then would break it loose before the plates). And only once t34
+        // is read and no longer watched for: the push steepens a creeping slip into what
+        // the watch takes for the plates' breakaway (15 % pedal, K_is +10 %: 3 of 60 shifts
+        // read 10 ms early with the push on from the ceiling crossing's t34).
+        s.ofg_slipping = s.ofg_slipping || d.ratio_1 * in.output_radps - in.turbine_radps >= p.loops.speed_change_slip_radps;
         if (s.current.torque_phase_to_plates) {
           // The turbine torque as it is now, and the off-going clutch's capacity still to be
           // overcome: its command at the hand-over, venting (ClosedLoopParams::ofg_overpower).
           const double ofg_capacity_nm = s.ofg_at_handover_nm * p.loops.ofg_margin *
                                          std::exp(-(in.t_s - s.t_inertia_start_s) / p.ofg_vent_tau_s);
           tt_ff = std::max(tt, s.turbine_torque_live_nm) + p.loops.ofg_overpower * ofg_capacity_nm;
+        } else if (p.loops.ofg_drag_ff > 0 && s.ofg_slipping && s.est.region == 4 && s.detector.t34_s >= 0 &&
+                   !watching && !s.breakaway.provisional) {
+          tt_ff += p.loops.ofg_drag_ff * ofg_drain_capacity_nm(p.loops, in.t_s - s.t_inertia_start_s,
+                                                               s.shaper.oil_temp_c, p.model.region1_ref_temp_c,
+                                                               p.model.viscosity_b_k);
         }
         const double ff = p.onc_map.pressure_for(tt_ff + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
         const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);

@@ -240,6 +240,7 @@ int main(int argc, char** argv) {
                        {"torque_law_min_s", loops.torque_law_min_s},
                        {"torque_pi_waits_for_contact", controller::to_string(loops.torque_pi_waits_for_contact)},
                        {"ofg_margin", loops.ofg_margin},
+                       {"ofg_drag_ff", loops.ofg_drag_ff},
                        {"region3_drive_pa", loops.region3_drive_pa},
                        {"region3_drive_step_down_pa", loops.region3_drive_step_down_pa},
                        {"region3_drive_step_up_pa", loops.region3_drive_step_up_pa},

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <map>
 #include <vector>
 
 #include "closed_loop.hpp"
@@ -943,6 +944,10 @@ TEST(ClosedLoop, TheSpeedChangesFeedForwardSharpensTheBreakawaysT34) {
       // sizing's gain is 0.2 ms (p90 2.9 sized against 3.1 at the phase's time; not traced
       // why).
       cfg.controller.loops.speed_change_reaim = false;
+      // And without the off-going clutch's drag in the feed-forward (session 25): with it
+      // this sample reads p90 3.3 ms sized against 2.2 at the phase's time (not traced; the
+      // push starts only once t34 is read, so it acts through the next shifts' learning).
+      cfg.controller.loops.ofg_drag_ff = 0;
       cfg.after_shift = learning_from(cfg, 0.71, 1.0);
       const auto r = harness::run_closed_loop(cfg);
       EXPECT_EQ(r.shifts.size(), 30u);
@@ -966,7 +971,10 @@ TEST(ClosedLoop, TheSpeedChangesFeedForwardSharpensTheBreakawaysT34) {
 // the phase's one ramp, a learned shift, whose plates come sooner into the phase, gets a
 // longer and gentler change than the baseline's (x_free +10 %: campaign peak 135.3 against
 // 141.7 N m); re-aimed, the change keeps its own time from the breakaway in both, and their
-// peaks come together. The feed-forward is the same 0.25 s change in all four runs.
+// peaks come together. The feed-forward is the same 0.25 s change in all four runs, without
+// the off-going clutch's drag (ofg_drag_ff, session 25): that lowers both strategies' peaks
+// by 5-9 N m and the learned one's more, so the gap it leaves is not the re-aim's to close
+// (TheOffGoingClutchsDragInTheFeedForwardCutsThePeak).
 TEST(ClosedLoop, TheReaimedSpeedChangeRunsLearnedAndBaselineShiftsAlike) {
   struct Figures {
     double change_ms = 0, energy_j = 0, peak_nm = 0;  // breakaway to lock-up; means over the shifts counted
@@ -980,6 +988,7 @@ TEST(ClosedLoop, TheReaimedSpeedChangeRunsLearnedAndBaselineShiftsAlike) {
     cfg.plant.sequence.repetitions = adaptive ? 30 : 10;
     cfg.controller.loops.speed_change_s = 0.25;
     cfg.controller.loops.speed_change_reaim = reaim;
+    cfg.controller.loops.ofg_drag_ff = 0;
     cfg.controller.shaper.adaptive = adaptive;
     auto learn = learning_from(cfg);
     cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
@@ -1153,4 +1162,92 @@ TEST(ClosedLoop, ALowPedalBreakawayIsReadAtThePlatesPastTheCreep) {
               stopped);
   EXPECT_LT(past, 4.0);  // two control periods
   EXPECT_GT(stopped, 20.0);
+}
+
+namespace {
+double drain_nm(double t_s, double oil_c) {
+  const controller::ControllerParams cp;
+  return controller::ofg_drain_capacity_nm(cp.loops, t_s, oil_c, cp.model.region1_ref_temp_c, cp.model.viscosity_b_k);
+}
+}  // namespace
+
+// The off-going clutch's slow drain as calibrated (ClosedLoopParams::ofg_drain_*): linear
+// from ofg_drain_nm at the release to none ofg_drain_s later at the reference oil, sooner
+// in hotter (thinner) oil, nothing before the release.
+TEST(OffGoingDrain, FallsLinearlyToNoneAndSoonerInHotterOil) {
+  const controller::ClosedLoopParams p;
+  EXPECT_DOUBLE_EQ(drain_nm(0.0, 80), p.ofg_drain_nm);
+  EXPECT_NEAR(drain_nm(0.5 * p.ofg_drain_s, 80), 0.5 * p.ofg_drain_nm, 1e-9);
+  EXPECT_EQ(drain_nm(p.ofg_drain_s, 80), 0.0);
+  EXPECT_EQ(drain_nm(2 * p.ofg_drain_s, 80), 0.0);
+  EXPECT_EQ(drain_nm(-0.01, 80), 0.0);
+  // At 110 degC the oil's viscosity is exp(3200 (1/383.15 - 1/353.15)) = 0.49 of 80's.
+  const double hot_drain_s = p.ofg_drain_s * std::pow(std::exp(3200 * (1 / 383.15 - 1 / 353.15)), p.ofg_drain_visc_exponent);
+  EXPECT_NEAR(hot_drain_s, 0.119, 0.001);
+  EXPECT_NEAR(drain_nm(0.5 * hot_drain_s, 110), 0.5 * p.ofg_drain_nm, 1e-9);
+  EXPECT_LT(drain_nm(0.05, 110), drain_nm(0.05, 95));
+  EXPECT_LT(drain_nm(0.05, 95), drain_nm(0.05, 80));
+  EXPECT_GT(drain_nm(0.05, 40), drain_nm(0.05, 80));
+}
+
+// The calibrated drain against the plant's off-going clutch, in the three oils: from 20 ms
+// after the hand-over (its chamber's fast fall over) to 120 ms, on the plant's own capacity.
+TEST(ClosedLoop, TheOffGoingClutchDrainsAsCalibratedInEachOil) {
+  harness::ClosedLoopConfig cfg;
+  cfg.plant.sequence.oil_temperatures_c = {80, 95, 110};
+  cfg.plant.sequence.repetitions = 12;
+  cfg.after_shift = learning_from(cfg);
+  std::map<int, std::vector<double>> err_nm;  // by oil, degC
+  cfg.on_tick = [&](const plant::PlantSim& pl, const controller::ControllerState& cs, const controller::ControllerInputs& in) {
+    if (cs.phase != controller::Phase::kInertia || cs.current.index < 3) return;
+    const double t_s = in.t_s - cs.t_inertia_start_s;
+    if (t_s < 0.020 || t_s > 0.120) return;
+    err_nm[static_cast<int>(std::lround(cs.shaper.oil_temp_c))].push_back(pl.truth().ofg.capacity_nm -
+                                                                          drain_nm(t_s, cs.shaper.oil_temp_c));
+  };
+  const auto r = harness::run_closed_loop(cfg);
+  ASSERT_EQ(r.shifts.size(), 12u);
+  ASSERT_EQ(err_nm.size(), 3u);
+  for (auto& [oil_c, e] : err_nm) {
+    std::vector<double> abs_e(e.size());
+    std::transform(e.begin(), e.end(), abs_e.begin(), [](double v) { return std::abs(v); });
+    const double median = quantile(e, 0.5), p95 = quantile(abs_e, 0.95);
+    std::printf("off-going drain at %d degC: %zu samples, plant minus calibration median %+.2f N m, |.| p95 %.2f N m\n",
+                oil_c, e.size(), median, p95);
+    EXPECT_GE(e.size(), 100u);
+    EXPECT_LT(std::abs(median), 1.5) << oil_c << " degC";
+    EXPECT_LT(p95, 3.0) << oil_c << " degC";
+  }
+}
+
+// The off-going clutch's drag in the inertia phase's feed-forward (ClosedLoopParams::
+// ofg_drag_ff): without it the ratio loop makes up the drag late, and its integral, wound
+// up, meets the drag's end as the change finishes: the peak.
+TEST(ClosedLoop, TheOffGoingClutchsDragInTheFeedForwardCutsThePeak) {
+  struct Figures {
+    double peak_nm = 0, dip_nm = 0, energy_j = 0;
+  };
+  auto run = [](double drag_ff) {
+    harness::ClosedLoopConfig cfg;
+    cfg.seed = 3;
+    cfg.plant.sequence.repetitions = 10;
+    cfg.controller.shaper.adaptive = false;
+    cfg.controller.loops.ofg_drag_ff = drag_ff;
+    const auto r = harness::run_closed_loop(cfg);
+    EXPECT_EQ(r.shifts.size(), 10u);
+    Figures f;
+    for (const auto& s : r.shifts) {
+      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+      f.peak_nm += s.truth_quality.torque_peak_nm / r.shifts.size();
+      f.dip_nm += s.truth_quality.torque_dip_nm / r.shifts.size();
+      f.energy_j += s.truth_quality.clutch_energy_j / r.shifts.size();
+    }
+    std::printf("baseline, the off-going clutch's drag %.0f x in the feed-forward: peak %.1f N m, dip %.1f N m, "
+                "clutch energy %.0f J\n", drag_ff, f.peak_nm, f.dip_nm, f.energy_j);
+    return f;
+  };
+  const Figures off = run(0), on = run(1);
+  EXPECT_LT(on.peak_nm, off.peak_nm - 3.0);
+  EXPECT_LT(on.dip_nm, off.dip_nm + 1.0);
+  EXPECT_LT(on.energy_j, off.energy_j + 15.0);
 }

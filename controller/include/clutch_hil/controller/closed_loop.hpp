@@ -161,6 +161,30 @@ struct ClosedLoopParams {
   double torque_phase_to_plates_nm = 15;
   double live_turbine_torque_tau_s = 0.020;
   double ofg_overpower = 2.0;
+  // The off-going clutch's drag after the hand-over (beyond the thesis; session 25). Released
+  // at the hand-over, the off-going clutch's chamber falls within ~10 ms to where its piston
+  // starts back through the plates' compliance, and from there it drains slowly: its
+  // capacity falls near linearly, ofg_drain_nm extrapolated to the hand-over, to none
+  // ofg_drain_s later (traced at 25 % pedal, nominal and x_free -10 %, every shift alike
+  // whatever the torque phase left: 25.9, 19.8, 11.5, 7.4 N m at 20, 50, 100, 120 ms; the
+  // off-going clutch is the same on every plant). The drain's time follows the oil's
+  // viscosity to ofg_drain_visc_exponent (fitted at 95 and 110 degC: 137 ms and ~120).
+  // At the plates (~50 ms in at 25 %) it still has ~20 N m, so the on-coming clutch's step
+  // there first breaks it loose and then, for ~100 ms, carries it slipping against the
+  // turbine's deceleration, which the ratio loop otherwise makes up late. ofg_drag_ff times
+  // that capacity is added to the inertia phase's feed-forward once the off-going clutch is
+  // seen slipping (its slip from the speed frames past speed_change_slip), in shifts not
+  // run on to the plates (those carry ofg_overpower instead). 0: off (the feed-forward as before session 25).
+  // The default since session 25: full campaign at 25 % (/tmp/s25/D against /tmp/s24/C) the
+  // peak 6-10 N m lower on every plant in both strategies (nominal learned 138.6 -> 130.1,
+  // baseline 138.2 -> 131.4), the change ~4 ms longer, energy and dip within the noise; the
+  // learned peak now better than the baseline's by 2 SE on all nine plants (-0.8..-3.4 N m,
+  // against four of nine). Gain 1 is the physics: the drag is what the on-coming clutch
+  // must carry on top of the turbine's deceleration.
+  double ofg_drag_ff = 1.0;
+  double ofg_drain_nm = 29.6;
+  double ofg_drain_s = 0.160;
+  double ofg_drain_visc_exponent = 0.42;
   // Region-3 drive (adaptive strategy, beyond the thesis): from the declared contact until
   // the model's t34 (or the detected one), the on-coming command is at least the Region-4
   // pressure of Region 3's ceiling torque (the chamber's pressure with the piston at the
@@ -236,5 +260,11 @@ struct Pi {
   double integral = 0;
   double step(double error, double dt, double kp, double ki, double lo, double hi);
 };
+
+// The off-going clutch's capacity on its slow drain this long after its release
+// (ClosedLoopParams::ofg_drain_*), N m: ofg_drain_nm (1 - t / T), T = ofg_drain_s
+// (mu(T_oil) / mu(T_ref))^ofg_drain_visc_exponent, with mu(T) = exp(b / T) (Andrade).
+double ofg_drain_capacity_nm(const ClosedLoopParams& p, double t_since_release_s, double oil_temp_c,
+                             double ref_temp_c, double viscosity_b_k);
 
 }  // namespace clutch_hil::controller

@@ -138,6 +138,7 @@ struct ControllerState {
   double pre_shift_torque_nm = 0;
   double t_inertia_start_s = -1;
   double t_speed_change_s = -1;         // the speed change's start (ClosedLoopParams::speed_change_reaim)
+  bool ofg_slipping = false;            // the off-going clutch seen slipping (ClosedLoopParams::ofg_drag_ff)
   double t_ratio_reaim_s = -1, ratio_ref_at_reaim = 0;  // when the reference was re-aimed, and its value then
   double t_torque_start_s = -1;
   double w_o_at_inertia = 0;
