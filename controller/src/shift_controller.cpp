@@ -157,6 +157,25 @@ double torque_phase_onc_pa(ControllerState& s, const ControllerParams& p, double
   return std::clamp(std::max(ff + fb, floor), 0.0, p.line_pa);
 }
 
+// t34 read and no longer watched for (a steep breakaway still looked for past a provisional
+// one, or past the ceiling crossing's read): from then on the off-going clutch, once seen
+// slipping, is taken as dragging on its slow drain (ClosedLoopParams::ofg_drag_ff).
+// Where the turbine torque estimate did not clear the ceiling's margin the ceiling
+// crossing decides, unless the off-going clutch is seen let go at the plates (a steep
+// breakaway, BreakawayParams::steep_radps2). Watched on past the crossing: where the
+// clutch held to the plates the torque estimate crosses the ceiling only after them
+// (traced: 4-13 ms), before the breakaway is significant, and the breakaway is the
+// better mark.
+bool breakaway_watched(const ControllerState& s, const ControllerParams& p) {
+  return !s.breakaway_decides_t34 && !s.current.torque_phase_to_plates && p.t34_from_breakaway &&
+         p.breakaway.steep_radps2 > 0;
+}
+
+bool t34_settled(const ControllerState& s, const ControllerParams& p) {
+  const bool watching = breakaway_watched(s, p) && (s.breakaway.t34_s < 0 || s.breakaway.provisional);
+  return s.detector.t34_s >= 0 && !watching && !s.breakaway.provisional;
+}
+
 // The on-coming clutch keeps the torque phase's law into the inertia phase for
 // loops.torque_law_min_s after the torque phase began (closed_loop.hpp).
 bool torque_law_holds(const ControllerState& s, const ControllerParams& p, double t_s) {
@@ -349,11 +368,21 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
   if (s.phase >= Phase::kInertia && s.phase != Phase::kAborted) {
     // The inertia-phase formula needs no turbine torque, and the observer has no bias of
     // its own: it is put on the torque-phase scale (whose tare is the hinge offset).
-    // The off-going clutch vents slowly (its ball check): until it has, its drag adds to
-    // T_os, r1 per N m, and would read as on-coming torque. Its torque at the hand-over is
-    // what it still carried (T_t - T_onc), decaying with its calibrated venting time.
+    // The off-going clutch vents slowly: until it has, its torque adds to T_os, r1 per
+    // N m. Locked, it carries what it still carried at the hand-over (T_t - T_onc), taken
+    // as decaying with its calibrated venting time; seen slipping (s.ofg_slipping, latched
+    // by the ratio loop below) and t34 settled, it
+    // pulls back with its capacity on the slow drain (ClosedLoopParams::ofg_drain_*). With
+    // the locked clutch's sign kept after the breakaway the estimate was 41 N m low (median)
+    // over the first 120 ms of the phase (nominal, 25 %), the drag read as torque the
+    // on-coming clutch did not carry; 13 N m low with it (what is left is not separated).
+    // After t34 only what is published and the shift's own energy reading use it (four
+    // campaign runs bit for bit the same with and without this, those aside).
     const double t_in = in.t_s - s.t_inertia_start_s;
-    const double ofg_nm = s.ofg_at_handover_nm * std::exp(-t_in / p.ofg_vent_tau_s);
+    const double ofg_nm = s.ofg_slipping && t34_settled(s, p)
+                              ? -ofg_drain_capacity_nm(p.loops, t_in, s.shaper.oil_temp_c, p.model.region1_ref_temp_c,
+                                                       p.model.viscosity_b_k)
+                              : s.ofg_at_handover_nm * std::exp(-t_in / p.ofg_vent_tau_s);
     s.onc_torque_raw_nm =
         onc_torque_inertia_phase_nm(p.driveline, s.a_o, in.observer_torque_nm - p.driveline.ratio_1 * ofg_nm) + s.tare_nm;
   } else {
@@ -493,14 +522,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       // The first samples after the hand-over: the off-going clutch's venting is least known.
       if (in.t_s - s.t_inertia_start_s >= p.ofg_release_s)
         detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), detector_params(s, p));
-      // Where the turbine torque estimate did not clear the ceiling's margin the ceiling
-      // crossing decides, unless the off-going clutch is seen let go at the plates (a steep
-      // breakaway, BreakawayParams::steep_radps2). Watched on past the crossing: where the
-      // clutch held to the plates the torque estimate crosses the ceiling only after them
-      // (traced: 4-13 ms), before the breakaway is significant, and the breakaway is the
-      // better mark.
-      const bool watch_breakaway = !s.breakaway_decides_t34 && !s.current.torque_phase_to_plates &&
-                                   p.t34_from_breakaway && p.breakaway.steep_radps2 > 0;
+      const bool watch_breakaway = breakaway_watched(s, p);
       const bool watching = watch_breakaway && (s.breakaway.t34_s < 0 || s.breakaway.provisional);
       if ((s.breakaway_decides_t34 && s.detector.t34_s < 0) || watching) {
         const double ofg_slip_radps = in.turbine_radps - d.ratio_1 * in.output_radps;
@@ -537,21 +559,22 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
         const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / change_s;  // rad/s^2
         double tt_ff = tt;
-        // Dragging, not holding: before its breakaway the off-going clutch carries what the
-        // on-coming one does not (and at low pedal the on-coming clutch takes it all in
-        // Region 3: a push then would break it loose before the plates). And only once t34
-        // is read and no longer watched for: the push steepens a creeping slip into what
-        // the watch takes for the plates' breakaway (15 % pedal, K_is +10 %: 3 of 60 shifts
-        // read 10 ms early with the push on from the ceiling crossing's t34).
         s.ofg_slipping = s.ofg_slipping || d.ratio_1 * in.output_radps - in.turbine_radps >= p.loops.speed_change_slip_radps;
+        // Dragging, not holding: before its breakaway the off-going
+        // clutch carries what the on-coming one does not (and at low pedal the on-coming
+        // clutch takes it all in Region 3: a push then would break it loose before the
+        // plates). And only once t34 is read and no longer watched for: the push may steepen a creeping slip into what
+        // the watch takes for the plates' breakaway (15 % pedal, K_is +10 %, calibrated, the
+        // push on from the ceiling crossing's t34: of 10 shifts one read 9.6 ms early at a
+        // 1100 rad/s^2 creep; waiting for the watch, p95 2.6 ms, and over 240 shifts 10 reads
+        // off by more than 4 ms against 16 without the push).
         if (s.current.torque_phase_to_plates) {
           // The turbine torque as it is now, and the off-going clutch's capacity still to be
           // overcome: its command at the hand-over, venting (ClosedLoopParams::ofg_overpower).
           const double ofg_capacity_nm = s.ofg_at_handover_nm * p.loops.ofg_margin *
                                          std::exp(-(in.t_s - s.t_inertia_start_s) / p.ofg_vent_tau_s);
           tt_ff = std::max(tt, s.turbine_torque_live_nm) + p.loops.ofg_overpower * ofg_capacity_nm;
-        } else if (p.loops.ofg_drag_ff > 0 && s.ofg_slipping && s.est.region == 4 && s.detector.t34_s >= 0 &&
-                   !watching && !s.breakaway.provisional) {
+        } else if (p.loops.ofg_drag_ff > 0 && s.ofg_slipping && s.est.region == 4 && t34_settled(s, p)) {
           tt_ff += p.loops.ofg_drag_ff * ofg_drain_capacity_nm(p.loops, in.t_s - s.t_inertia_start_s,
                                                                s.shaper.oil_temp_c, p.model.region1_ref_temp_c,
                                                                p.model.viscosity_b_k);

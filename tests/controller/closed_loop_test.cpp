@@ -1251,3 +1251,29 @@ TEST(ClosedLoop, TheOffGoingClutchsDragInTheFeedForwardCutsThePeak) {
   EXPECT_LT(on.dip_nm, off.dip_nm + 1.0);
   EXPECT_LT(on.energy_j, off.energy_j + 15.0);
 }
+
+// The inertia phase's on-coming torque estimate (what the controller publishes as the
+// clutch's torque, and its own reading of the clutch energy) takes the off-going clutch as
+// dragging once it is seen slipping: with the locked clutch's forward torque kept after the
+// breakaway it read 41 N m low (median, the 120 ms after the hand-over); now 13 N m low
+// there (the observer's lag on the fast rise after the breakaway is not separated) and
+// 4 N m after.
+TEST(ClosedLoop, TheInertiaPhasesClutchTorqueEstimateTakesTheOffGoingClutchsDrag) {
+  harness::ClosedLoopConfig cfg;
+  cfg.plant.sequence.repetitions = 10;
+  cfg.after_shift = learning_from(cfg);
+  std::vector<double> early_nm, late_nm;  // estimate minus the plant's on-coming torque
+  cfg.on_tick = [&](const plant::PlantSim& pl, const controller::ControllerState& cs, const controller::ControllerInputs& in) {
+    if (cs.phase != controller::Phase::kInertia || cs.current.index < 2 || !cs.ofg_slipping || cs.detector.t34_s < 0) return;
+    const double e = cs.onc_torque_est_nm - pl.truth().onc.torque_nm;
+    (in.t_s - cs.t_inertia_start_s < 0.12 ? early_nm : late_nm).push_back(e);
+  };
+  const auto r = harness::run_closed_loop(cfg);
+  ASSERT_EQ(r.shifts.size(), 10u);
+  const double early = quantile(early_nm, 0.5), late = quantile(late_nm, 0.5);
+  std::printf("inertia phase, the off-going clutch slipping: clutch torque estimate minus the plant's, median %+.1f N m "
+              "over the first 120 ms (%zu ticks), %+.1f after (%zu)\n", early, early_nm.size(), late, late_nm.size());
+  EXPECT_GE(early_nm.size(), 100u);
+  EXPECT_LT(std::abs(early), 20.0);
+  EXPECT_LT(std::abs(late), 8.0);
+}

@@ -175,12 +175,12 @@ struct ClosedLoopParams {
   // that capacity is added to the inertia phase's feed-forward once the off-going clutch is
   // seen slipping (its slip from the speed frames past speed_change_slip), in shifts not
   // run on to the plates (those carry ofg_overpower instead). 0: off (the feed-forward as before session 25).
-  // The default since session 25: full campaign at 25 % (/tmp/s25/D against /tmp/s24/C) the
-  // peak 6-10 N m lower on every plant in both strategies (nominal learned 138.6 -> 130.1,
-  // baseline 138.2 -> 131.4), the change ~4 ms longer, energy and dip within the noise; the
-  // learned peak now better than the baseline's by 2 SE on all nine plants (-0.8..-3.4 N m,
-  // against four of nine). Gain 1 is the physics: the drag is what the on-coming clutch
-  // must carry on top of the turbine's deceleration.
+  // The default since session 25: full campaign at 25 % (/tmp/s25/D2 against /tmp/s24/C) the
+  // peak 5-9 N m lower on every plant in both strategies (nominal learned 138.6 -> 130.6,
+  // baseline 138.2 -> 132.3), energy and dip within the noise; the learned peak now better
+  // than the baseline's by 2 SE on all nine plants (-0.9..-3.1 N m, against four of nine).
+  // Gain 1 is the physics: the drag is what the on-coming clutch must carry on top of the
+  // turbine's deceleration.
   double ofg_drag_ff = 1.0;
   double ofg_drain_nm = 29.6;
   double ofg_drain_s = 0.160;
