@@ -157,9 +157,6 @@ double torque_phase_onc_pa(ControllerState& s, const ControllerParams& p, double
   return std::clamp(std::max(ff + fb, floor), 0.0, p.line_pa);
 }
 
-// t34 read and no longer watched for (a steep breakaway still looked for past a provisional
-// one, or past the ceiling crossing's read): from then on the off-going clutch, once seen
-// slipping, is taken as dragging on its slow drain (ClosedLoopParams::ofg_drag_ff).
 // Where the turbine torque estimate did not clear the ceiling's margin the ceiling
 // crossing decides, unless the off-going clutch is seen let go at the plates (a steep
 // breakaway, BreakawayParams::steep_radps2). Watched on past the crossing: where the
@@ -171,6 +168,9 @@ bool breakaway_watched(const ControllerState& s, const ControllerParams& p) {
          p.breakaway.steep_radps2 > 0;
 }
 
+// t34 read and no longer watched for (a steep breakaway still looked for past a provisional
+// one, or past the ceiling crossing's read): from then on the off-going clutch, once seen
+// slipping, is taken as dragging on its slow drain (ClosedLoopParams::ofg_drag_ff).
 bool t34_settled(const ControllerState& s, const ControllerParams& p) {
   const bool watching = breakaway_watched(s, p) && (s.breakaway.t34_s < 0 || s.breakaway.provisional);
   return s.detector.t34_s >= 0 && !watching && !s.breakaway.provisional;
@@ -371,9 +371,8 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     // The off-going clutch vents slowly: until it has, its torque adds to T_os, r1 per
     // N m. Locked, it carries what it still carried at the hand-over (T_t - T_onc), taken
     // as decaying with its calibrated venting time; seen slipping (s.ofg_slipping, latched
-    // by the ratio loop below) and t34 settled, it
-    // pulls back with its capacity on the slow drain (ClosedLoopParams::ofg_drain_*). With
-    // the locked clutch's sign kept after the breakaway the estimate was 41 N m low (median)
+    // by the ratio loop below) and t34 settled, it pulls back with its capacity on the slow
+    // drain (ClosedLoopParams::ofg_drain_*). With the locked clutch's sign kept after the breakaway the estimate was 41 N m low (median)
     // over the first 120 ms of the phase (nominal, 25 %), the drag read as torque the
     // on-coming clutch did not carry; 13 N m low with it (what is left is not separated).
     // After t34 only what is published and the shift's own energy reading use it (four
@@ -560,14 +559,14 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / change_s;  // rad/s^2
         double tt_ff = tt;
         s.ofg_slipping = s.ofg_slipping || d.ratio_1 * in.output_radps - in.turbine_radps >= p.loops.speed_change_slip_radps;
-        // Dragging, not holding: before its breakaway the off-going
-        // clutch carries what the on-coming one does not (and at low pedal the on-coming
-        // clutch takes it all in Region 3: a push then would break it loose before the
-        // plates). And only once t34 is read and no longer watched for: the push may steepen a creeping slip into what
-        // the watch takes for the plates' breakaway (15 % pedal, K_is +10 %, calibrated, the
-        // push on from the ceiling crossing's t34: of 10 shifts one read 9.6 ms early at a
-        // 1100 rad/s^2 creep; waiting for the watch, p95 2.6 ms, and over 240 shifts 10 reads
-        // off by more than 4 ms against 16 without the push).
+        // The drag's push (ClosedLoopParams::ofg_drag_ff) once the off-going clutch drags,
+        // not holds: before its breakaway it carries what the on-coming one does not (and at
+        // low pedal the on-coming clutch takes it all in Region 3: a push then would break it
+        // loose before the plates). And only once t34 is settled: the push may steepen a
+        // creeping slip into what the watch takes for the plates' breakaway (15 % pedal,
+        // K_is +10 %, calibrated, the push on from the ceiling crossing's t34: of 10 shifts
+        // one read 9.6 ms early at a 1100 rad/s^2 creep; waiting for the watch, p95 2.6 ms,
+        // and over 240 shifts 10 reads off by more than 4 ms against 16 without the push).
         if (s.current.torque_phase_to_plates) {
           // The turbine torque as it is now, and the off-going clutch's capacity still to be
           // overcome: its command at the hand-over, venting (ClosedLoopParams::ofg_overpower).

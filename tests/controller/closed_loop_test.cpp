@@ -972,9 +972,9 @@ TEST(ClosedLoop, TheSpeedChangesFeedForwardSharpensTheBreakawaysT34) {
 // longer and gentler change than the baseline's (x_free +10 %: campaign peak 135.3 against
 // 141.7 N m); re-aimed, the change keeps its own time from the breakaway in both, and their
 // peaks come together. The feed-forward is the same 0.25 s change in all four runs, without
-// the off-going clutch's drag (ofg_drag_ff, session 25): that lowers both strategies' peaks
-// by 5-9 N m and the learned one's more, so the gap it leaves is not the re-aim's to close
-// (TheOffGoingClutchsDragInTheFeedForwardCutsThePeak).
+// the off-going clutch's drag (ofg_drag_ff, session 25): that lowers the four runs' peaks by
+// 4-7 N m, re-aimed the learned one's more (6.7 against 3.7), so the gap it leaves there
+// (3.9 N m) is not the re-aim's to close (TheOffGoingClutchsDragInTheFeedForwardCutsThePeak).
 TEST(ClosedLoop, TheReaimedSpeedChangeRunsLearnedAndBaselineShiftsAlike) {
   struct Figures {
     double change_ms = 0, energy_j = 0, peak_nm = 0;  // breakaway to lock-up; means over the shifts counted

@@ -173,12 +173,14 @@ struct ClosedLoopParams {
   // there first breaks it loose and then, for ~100 ms, carries it slipping against the
   // turbine's deceleration, which the ratio loop otherwise makes up late. ofg_drag_ff times
   // that capacity is added to the inertia phase's feed-forward once the off-going clutch is
-  // seen slipping (its slip from the speed frames past speed_change_slip), in shifts not
-  // run on to the plates (those carry ofg_overpower instead). 0: off (the feed-forward as before session 25).
-  // The default since session 25: full campaign at 25 % (/tmp/s25/D2 against /tmp/s24/C) the
+  // seen slipping (its slip from the speed frames past speed_change_slip), the model is at
+  // the plates and t34 is settled (read, no breakaway still watched for), in shifts not run
+  // on to the plates (those carry ofg_overpower instead). 0: off (as before session 25).
+  // The default since session 25: full campaign at 25 % (/tmp/s25/D3 against /tmp/s24/C) the
   // peak 5-9 N m lower on every plant in both strategies (nominal learned 138.6 -> 130.6,
-  // baseline 138.2 -> 132.3), energy and dip within the noise; the learned peak now better
-  // than the baseline's by 2 SE on all nine plants (-0.9..-3.1 N m, against four of nine).
+  // baseline 138.2 -> 132.1), energy and dip within the noise; the learned peak now better
+  // than the baseline's by 2 SE on eight plants (-0.8..-3.0 N m; K +10 % -0.7 +- 1.2),
+  // against four of nine.
   // Gain 1 is the physics: the drag is what the on-coming clutch must carry on top of the
   // turbine's deceleration.
   double ofg_drag_ff = 1.0;
