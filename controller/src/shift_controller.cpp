@@ -562,11 +562,12 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         // The drag's push (ClosedLoopParams::ofg_drag_ff) once the off-going clutch drags,
         // not holds: before its breakaway it carries what the on-coming one does not (and at
         // low pedal the on-coming clutch takes it all in Region 3: a push then would break it
-        // loose before the plates). And only once t34 is settled: the push may steepen a
-        // creeping slip into what the watch takes for the plates' breakaway (15 % pedal,
-        // K_is +10 %, calibrated, the push on from the ceiling crossing's t34: of 10 shifts
-        // one read 9.6 ms early at a 1100 rad/s^2 creep; waiting for the watch, p95 2.6 ms,
-        // and over 240 shifts 10 reads off by more than 4 ms against 16 without the push).
+        // loose before the plates). And only once t34 is settled, a precaution: a push while
+        // the watch still looks may steepen a creeping slip into what it takes for the
+        // plates' breakaway. (The 10 shifts that prompted it, 15 % pedal, K_is +10 %,
+        // calibrated, read one 9-10 ms early with the push from the slip's 5 rad/s on, and
+        // do with this gate too, the read coming before the push: a noise sample's luck.
+        // Over 240 shifts, 24 seeds, 9 reads off by more than 4 ms against 16 without it.)
         if (s.current.torque_phase_to_plates) {
           // The turbine torque as it is now, and the off-going clutch's capacity still to be
           // overcome: its command at the hand-over, venting (ClosedLoopParams::ofg_overpower).
