@@ -15,10 +15,7 @@ std::optional<TorquePiWait> torque_pi_wait_named(std::string_view name) {
   return std::nullopt;
 }
 
-double ofg_drain_capacity_nm(const ClosedLoopParams& p, double t_since_release_s, double oil_temp_c,
-                             double ref_temp_c, double viscosity_b_k) {
-  constexpr double kKelvin = 273.15;
-  const double visc_ratio = std::exp(viscosity_b_k * (1.0 / (oil_temp_c + kKelvin) - 1.0 / (ref_temp_c + kKelvin)));
+double ofg_drain_capacity_nm(const ClosedLoopParams& p, double t_since_release_s, double visc_ratio) {
   const double drain_s = p.ofg_drain_s * std::pow(visc_ratio, p.ofg_drain_visc_exponent);
   if (drain_s <= 0 || t_since_release_s < 0) return 0.0;
   return p.ofg_drain_nm * std::max(0.0, 1.0 - t_since_release_s / drain_s);

@@ -27,6 +27,8 @@ double delayed_command(const EstimatorState& s, double dt, const ClutchModelPara
 
 }  // namespace
 
+double oil_viscosity_ratio(const ClutchModelParams& p, double oil_temp_c) { return viscosity_ratio(p, oil_temp_c); }
+
 double model_pressure_pa(const ClutchModelParams& p, double x) {
   if (x > p.x_free_m) return (p.f0_n - p.k_return_npm * x) / p.area_m2;                           // (2.13)
   return (p.f0_n + p.k_iso_npm * p.x_free_m - (p.k_return_npm + p.k_iso_npm) * x) / p.area_m2;  // (2.14)

@@ -379,8 +379,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     // campaign runs bit for bit the same with and without this, those aside).
     const double t_in = in.t_s - s.t_inertia_start_s;
     const double ofg_nm = s.ofg_slipping && t34_settled(s, p)
-                              ? -ofg_drain_capacity_nm(p.loops, t_in, s.shaper.oil_temp_c, p.model.region1_ref_temp_c,
-                                                       p.model.viscosity_b_k)
+                              ? -ofg_drain_capacity_nm(p.loops, t_in, oil_viscosity_ratio(p.model, s.shaper.oil_temp_c))
                               : s.ofg_at_handover_nm * std::exp(-t_in / p.ofg_vent_tau_s);
     s.onc_torque_raw_nm =
         onc_torque_inertia_phase_nm(p.driveline, s.a_o, in.observer_torque_nm - p.driveline.ratio_1 * ofg_nm) + s.tare_nm;
@@ -576,8 +575,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
           tt_ff = std::max(tt, s.turbine_torque_live_nm) + p.loops.ofg_overpower * ofg_capacity_nm;
         } else if (p.loops.ofg_drag_ff > 0 && s.ofg_slipping && s.est.region == 4 && t34_settled(s, p)) {
           tt_ff += p.loops.ofg_drag_ff * ofg_drain_capacity_nm(p.loops, in.t_s - s.t_inertia_start_s,
-                                                               s.shaper.oil_temp_c, p.model.region1_ref_temp_c,
-                                                               p.model.viscosity_b_k);
+                                                               oil_viscosity_ratio(p.model, s.shaper.oil_temp_c));
         }
         const double ff = p.onc_map.pressure_for(tt_ff + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
         const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);

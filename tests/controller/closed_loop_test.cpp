@@ -1181,7 +1181,7 @@ TEST(ClosedLoop, ALowPedalBreakawayIsReadAtThePlatesPastTheCreep) {
 namespace {
 double drain_nm(double t_s, double oil_c) {
   const controller::ControllerParams cp;
-  return controller::ofg_drain_capacity_nm(cp.loops, t_s, oil_c, cp.model.region1_ref_temp_c, cp.model.viscosity_b_k);
+  return controller::ofg_drain_capacity_nm(cp.loops, t_s, controller::oil_viscosity_ratio(cp.model, oil_c));
 }
 }  // namespace
 

@@ -265,8 +265,7 @@ struct Pi {
 
 // The off-going clutch's capacity on its slow drain this long after its release
 // (ClosedLoopParams::ofg_drain_*), N m: ofg_drain_nm (1 - t / T), T = ofg_drain_s
-// (mu(T_oil) / mu(T_ref))^ofg_drain_visc_exponent, with mu(T) = exp(b / T) (Andrade).
-double ofg_drain_capacity_nm(const ClosedLoopParams& p, double t_since_release_s, double oil_temp_c,
-                             double ref_temp_c, double viscosity_b_k);
+// visc_ratio^ofg_drain_visc_exponent, visc_ratio = mu(T_oil) / mu(T_ref) (oil_viscosity_ratio).
+double ofg_drain_capacity_nm(const ClosedLoopParams& p, double t_since_release_s, double visc_ratio);
 
 }  // namespace clutch_hil::controller

@@ -80,6 +80,8 @@ double model_pressure_pa(const ClutchModelParams& p, double x_m);
 // The estimated stroke pressure, (2.6): what the piston needs to leave its rest.
 double model_stroke_pressure_pa(const ClutchModelParams& p);
 double region1_duration_s(const ClutchModelParams& p, double oil_temp_c);
+// mu(T) / mu(T_ref) of the oil by Andrade's law (> 1 when cold), T_ref = region1_ref_temp_c.
+double oil_viscosity_ratio(const ClutchModelParams& p, double oil_temp_c);
 // K1's factor at this oil temperature: (mu(T_ref) / mu(T))^laminar_visc_exponent, 1 at T_ref.
 double laminar_k1_scale(const ClutchModelParams& p, double oil_temp_c);
 // The model's flow into the chamber (> 0) or out of it at a pressure drop dp (supply minus
