@@ -115,6 +115,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       }
       int* count = s == "adapter" && k == "every_n_shifts" ? &a.every_n_shifts
                    : s == "adapter" && k == "window_shifts" ? &a.window_shifts
+                   : s == "loops" && k == "region3_drive_confirm" ? &p.loops.region3_drive_confirm
                                                             : nullptr;
       if (count) {
         const auto n = value.value_exact<int64_t>();

@@ -126,8 +126,15 @@ Theta1 learn_region3_drive(const Theta1& th, const ShiftSummary& m, const Closed
     // separated: held at 60 / 70 kPa from a calibrated start, the driven shifts tie up 1.3 /
     // 1.9 ms (median, 2 seeds x 14 shifts) against 1.1 at 100 kPa.
     const double margin = bounded_margin_pa(&c, p);
+    // An early miss alone is more often the breakaway's read than the piston's (closed_loop.hpp,
+    // region3_drive_confirm): the margin waits for the next driven shift in this oil to agree.
+    const bool early = !held && (miss_s > 0 || m.t34_hat_s < 0);
+    c.early_misses = early ? c.early_misses + 1 : 0;
     if (held) c.margin_pa = std::min(margin + p.region3_drive_step_up_pa, std::max(0.0, p.region3_drive_pa));
-    else if (miss_s > 0 || m.t34_hat_s < 0) c.margin_pa = std::max(0.0, margin - p.region3_drive_step_down_pa);
+    else if (early && c.early_misses >= std::max(1, p.region3_drive_confirm)) {
+      c.margin_pa = std::max(0.0, margin - p.region3_drive_step_down_pa);
+      c.early_misses = 0;
+    }
   }
   c.trusted = held;
   c.oil_c = m.oil_temp_c;

@@ -217,7 +217,8 @@ json region3_drive_cells_json(const std::vector<Region3DriveCell>& cells) {
   for (const Region3DriveCell& c : cells)
     a.push_back({{"oil_c", std::isfinite(c.oil_c) ? json(c.oil_c) : json(nullptr)},
                  {"trusted", c.trusted},
-                 {"margin_pa", c.margin_pa}});
+                 {"margin_pa", c.margin_pa},
+                 {"early_misses", c.early_misses}});
   return a;
 }
 
@@ -225,7 +226,7 @@ json region3_drive_cells_json(const std::vector<Region3DriveCell>& cells) {
 // single cell's keys at the state's top level; `name(key)` names a key in messages.
 template <class Name>
 Region3DriveCell read_region3_drive_cell(const json& o, const char* trusted_key, const char* oil_key,
-                                         const char* margin_key, Name name) {
+                                         const char* margin_key, const char* early_key, Name name) {
   Region3DriveCell c;
   if (o.contains(trusted_key)) {
     if (!o[trusted_key].is_boolean()) throw std::invalid_argument(fmt::format("'{}' must be true or false", name(trusted_key)));
@@ -246,6 +247,13 @@ Region3DriveCell read_region3_drive_cell(const json& o, const char* trusted_key,
       throw std::invalid_argument(
           fmt::format("'{}' must be a pressure within [0, 10 MPa], or -1 for none", name(margin_key)));
   }
+  // Absent in files written before session 26: none counted.
+  if (early_key && o.contains(early_key)) {
+    const json& v = o[early_key];
+    if (!v.is_number_integer() || v.get<int64_t>() < 0 || v.get<int64_t>() > 1000)
+      throw std::invalid_argument(fmt::format("'{}' must be a whole number of shifts from 0 to 1000", name(early_key)));
+    c.early_misses = static_cast<int>(v.get<int64_t>());
+  }
   return c;
 }
 
@@ -254,7 +262,7 @@ std::vector<Region3DriveCell> read_region3_drive_cells(const json& st) {
   std::vector<Region3DriveCell> cells;
   if (!st.contains("region3_drive_cells")) {
     if (!single) return cells;
-    const Region3DriveCell c = read_region3_drive_cell(st, "region3_drive", "region3_drive_oil_c", "region3_drive_margin_pa",
+    const Region3DriveCell c = read_region3_drive_cell(st, "region3_drive", "region3_drive_oil_c", "region3_drive_margin_pa", nullptr,
                                                        [](const char* k) { return std::string(k); });
     if (c.trusted || c.margin_pa >= 0) cells.push_back(c);  // else nothing was learned in it
     return cells;
@@ -269,7 +277,7 @@ std::vector<Region3DriveCell> read_region3_drive_cells(const json& st) {
     throw std::invalid_argument(fmt::format("'region3_drive_cells' holds {} cells, at most {}", a.size(), kRegion3DriveCells));
   for (size_t i = 0; i < a.size(); ++i) {
     if (!a[i].is_object()) throw std::invalid_argument(fmt::format("'region3_drive_cells[{}]' must be an object", i));
-    cells.push_back(read_region3_drive_cell(a[i], "trusted", "oil_c", "margin_pa",
+    cells.push_back(read_region3_drive_cell(a[i], "trusted", "oil_c", "margin_pa", "early_misses",
                                             [i](const char* k) { return fmt::format("region3_drive_cells[{}].{}", i, k); }));
   }
   return cells;

@@ -244,6 +244,7 @@ int main(int argc, char** argv) {
                        {"region3_drive_pa", loops.region3_drive_pa},
                        {"region3_drive_step_down_pa", loops.region3_drive_step_down_pa},
                        {"region3_drive_step_up_pa", loops.region3_drive_step_up_pa},
+                       {"region3_drive_confirm", loops.region3_drive_confirm},
                        {"region3_drive_oil_band_c", loops.region3_drive_oil_band_c},
                        {"region3_drive_cell_c", loops.region3_drive_cell_c},
                        {"region3_drive_after_release_s", loops.region3_drive_after_release_s},

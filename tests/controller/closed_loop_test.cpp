@@ -517,6 +517,10 @@ TEST(ClosedLoop, TheRegion3DrivesMarginComesDownWhereTheModelMissesTheDrivenT34)
     // one ramp. Re-aimed (the default since session 23) the fixed margin misses 10 of 64 and
     // the learned one 10 too: there the margin's learning no longer pays.
     cfg.controller.loops.speed_change_reaim = false;
+    // And with every early miss stepping down (as before session 26). With two in a row,
+    // the default now, these four runs step down once between them (misses 18 against 19
+    // at the fixed margin): the misses here are as often the read's as the piston's.
+    cfg.controller.loops.region3_drive_confirm = 1;
     auto learn = learning_from(cfg, k1_scale, k2_scale, /*adapt_stroke=*/false);
     Figures f;
     cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
@@ -551,6 +555,48 @@ TEST(ClosedLoop, TheRegion3DrivesMarginComesDownWhereTheModelMissesTheDrivenT34)
   }
   EXPECT_LE(lowest_pa, controller::ClosedLoopParams{}.region3_drive_pa - step_down_pa);
   EXPECT_LT(learned_misses, fixed_misses);
+}
+
+// The margin steps down only on early misses in a row (ClosedLoopParams::
+// region3_drive_confirm). On x_free -10 % with the speed change re-aimed most early misses
+// are the breakaway's read, early by the slip's noise; each one took 15 kPa, which the
+// margin won back over 15 shifts, and the smaller step at the plates held the off-going
+// clutch longer (a tie-up, t34 read that late). Two seeds from the calibration, the
+// shifts from the tenth on.
+TEST(ClosedLoop, AnEarlyReadAloneLeavesTheRegion3DrivesMarginAndTheTieUpShort) {
+  struct Figures {
+    std::vector<double> tie_up_ms, abs_err_ms;
+    double lowest_kpa = 1e9;
+  };
+  auto run = [](int confirm) {
+    Figures f;
+    for (int seed : {1, 2}) {
+      harness::ClosedLoopConfig cfg;
+      cfg.seed = seed;
+      cfg.plant.sequence.repetitions = 30;
+      cfg.plant.onc.x_free_m *= 0.9;
+      cfg.controller.loops.region3_drive_confirm = confirm;
+      auto learn = learning_from(cfg);
+      cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
+        EXPECT_FALSE(r.summary.aborted) << r.summary.abort_reason;
+        learn(r, cs, cp);
+        if (r.summary.index < 10 || r.truth.t34_s < 0 || r.truth.ofg_release_s < 0 || r.summary.t34_s < 0) return;
+        f.tie_up_ms.push_back(1e3 * (r.truth.ofg_release_s - r.truth.t34_s));
+        f.abs_err_ms.push_back(1e3 * std::abs(r.det_err_t34_s));
+        if (r.summary.region3_driven) f.lowest_kpa = std::min(f.lowest_kpa, r.summary.region3_drive_margin_pa / 1e3);
+      };
+      EXPECT_EQ(harness::run_closed_loop(cfg).shifts.size(), 30u);
+    }
+    std::printf("margin steps down after %d early miss(es) in a row: %zu shifts, tie-up p90 %.1f ms, |t34 read - truth| "
+                "p90 %.1f ms, lowest driven margin %.0f kPa\n",
+                confirm, f.tie_up_ms.size(), quantile(f.tie_up_ms, 0.9), quantile(f.abs_err_ms, 0.9), f.lowest_kpa);
+    EXPECT_GE(f.tie_up_ms.size(), 36u);
+    return f;
+  };
+  const Figures each = run(1), in_a_row = run(2);
+  EXPECT_LT(quantile(in_a_row.tie_up_ms, 0.9), quantile(each.tie_up_ms, 0.9) - 1.0);
+  EXPECT_LT(quantile(in_a_row.abs_err_ms, 0.9), quantile(each.abs_err_ms, 0.9) - 1.0);
+  EXPECT_GT(in_a_row.lowest_kpa, each.lowest_kpa);
 }
 
 // The first fill (shaper.hpp, first_boost_cap_s / approach_pa / approach_fill_s) from a

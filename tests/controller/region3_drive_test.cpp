@@ -28,6 +28,7 @@ ClosedLoopParams stepping() {
   p.region3_drive_step_down_pa = 15e3;
   p.region3_drive_step_up_pa = 1e3;
   p.region3_drive_trust_s = 0.005;
+  p.region3_drive_confirm = 1;  // every early miss steps down (the confirmation has its own test)
   return p;
 }
 }  // namespace
@@ -85,12 +86,47 @@ TEST(Region3Drive, AT34ReadAfterTheModelsLeavesTheMarginAndTakesTheTrust) {
   EXPECT_FALSE(region3_drive_trusted(th, 80, p));
 }
 
+// At the default confirmation an early miss lowers the margin only when the cell's driven
+// shift before it missed early too: a lone early read (the breakaway's noise, mostly, at
+// 25 % pedal) takes the trust for a shift but not the margin, which it took 15 shifts of
+// step-ups to win back. A held shift, a late read or an undriven shift between two early
+// misses leaves them apart; the count is kept per oil.
+TEST(Region3Drive, TheMarginStepsDownOnlyOnEarlyMissesInARow) {
+  ClosedLoopParams p = stepping();
+  p.region3_drive_confirm = 2;
+  Theta1 th;
+  th = learn_region3_drive(th, shift(true, 0.009), p);  // early, the first
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 100e3);
+  EXPECT_FALSE(region3_drive_trusted(th, 80, p));  // the trust goes at once, as before
+  EXPECT_EQ(th.region3_drive_cells.back().early_misses, 1);
+  th = learn_region3_drive(th, shift(false, 0.001), p);  // undriven, held: the count stays
+  EXPECT_EQ(th.region3_drive_cells.back().early_misses, 1);
+  th = learn_region3_drive(th, shift(true, 0.012), p);  // early again, in a row
+  EXPECT_EQ(region3_drive_margin_pa(th, 80, p), 85e3);
+  EXPECT_EQ(th.region3_drive_cells.back().early_misses, 0);  // counting again from the step
+  th = learn_region3_drive(th, shift(true, 0.009), p);
+  th = learn_region3_drive(th, shift(true, 0.0), p);  // held between: apart
+  EXPECT_EQ(th.region3_drive_cells.back().early_misses, 0);
+  th = learn_region3_drive(th, shift(true, 0.009), p);
+  th = learn_region3_drive(th, shift(true, -0.010), p);  // read late between: apart too
+  th = learn_region3_drive(th, shift(true, 0.009), p);
+  EXPECT_DOUBLE_EQ(region3_drive_margin_pa(th, 80, p), 86e3);
+  // Another oil's early miss is its own cell's.
+  th = learn_region3_drive(th, shift(true, 0.009, 110), p);
+  ASSERT_EQ(th.region3_drive_cells.size(), 2u);
+  EXPECT_DOUBLE_EQ(region3_drive_margin_pa(th, 80, p), 86e3);
+  th = learn_region3_drive(th, shift(true, 0.009, 80), p);  // 80's second in a row
+  EXPECT_DOUBLE_EQ(region3_drive_margin_pa(th, 80, p), 71e3);
+  EXPECT_DOUBLE_EQ(region3_drive_margin_pa(th, 110, p), 86e3);
+}
+
 // The trust is where the model put the plates in that oil: a shift in other oil is not
 // driven by it, and teaches its own oil's cell. With the oil at 80 / 95 / 110 degC in turn,
 // each oil's trust and margin are its own.
 TEST(Region3Drive, EachOilKeepsItsOwnTrustAndMargin) {
   ClosedLoopParams p;
   p.region3_drive_oil_band_c = 5;
+  p.region3_drive_confirm = 1;  // a miss steps down at once: the cells are what is tested
   Theta1 th = learn_region3_drive(Theta1{}, shift(false, 0.001, 95), p);
   EXPECT_TRUE(region3_drive_trusted(th, 95, p));
   EXPECT_TRUE(region3_drive_trusted(th, 99, p));
@@ -175,6 +211,7 @@ TEST(Region3Drive, AnAbortedOrUndetectedShiftTeachesNothingAboutTheMargin) {
 TEST(Region3Drive, OneWideCellIsTheLastShiftsTrust) {
   ClosedLoopParams p;
   p.region3_drive_oil_band_c = 5;
+  p.region3_drive_confirm = 1;
   p.region3_drive_cell_c = 200;
   Theta1 th = learn_region3_drive(Theta1{}, shift(true, 0.009, 80), p);  // a driven miss at 80
   th = learn_region3_drive(th, shift(false, 0.001, 95), p);             // held at 95

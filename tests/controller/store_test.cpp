@@ -33,7 +33,7 @@ LearnedState sample() {
   s.p_s_samples_pa = {1.21e5, 1.24e5, 1.235e5};
   s.boost_cap_s = 0.1234;
   s.contact_samples_s = {0.121, 0.1274, 0.125};
-  s.region3_drive_cells = {{80.0, false, -1}, {95.0, true, 85e3}};
+  s.region3_drive_cells = {{80.0, false, -1}, {95.0, true, 85e3, 1}};
   s.jacobian << -1e9, -2e6, 3e-4, 0.11, -4e9, -5e6, 6e-4, 0.13;
   s.covariance[0] = Theta0Covariance::Identity() * 0.5;
   s.covariance[1](0, 1) = s.covariance[1](1, 0) = 0.1;
@@ -284,6 +284,7 @@ TEST_F(StoreTest, TheRegion3DriveCellsAreKeptAndABadCellIsRefusedByName) {
   EXPECT_EQ(r.state->region3_drive_cells[1].oil_c, 95);
   EXPECT_TRUE(r.state->region3_drive_cells[1].trusted);
   EXPECT_EQ(r.state->region3_drive_cells[1].margin_pa, 85e3);
+  EXPECT_EQ(r.state->region3_drive_cells[1].early_misses, 1);
   const nlohmann::json good = nlohmann::json::parse(serialize_learned_state(s));
   write(checksummed(good));  // the forging itself is sound
   ASSERT_EQ(load_learned_state(path_).status, LoadStatus::kOk) << load_learned_state(path_).message;
@@ -296,12 +297,21 @@ TEST_F(StoreTest, TheRegion3DriveCellsAreKeptAndABadCellIsRefusedByName) {
   EXPECT_TRUE(std::isnan(any.state->region3_drive_cells[0].oil_c));
   save_learned_state(path_, *any.state);
   EXPECT_TRUE(load_learned_state(path_).state == *any.state);
+  // A file from before session 26 has no early misses counted: none.
+  doc = good;
+  doc["state"]["region3_drive_cells"][1].erase("early_misses");
+  write(checksummed(doc));
+  const LoadResult older = load_learned_state(path_);
+  ASSERT_EQ(older.status, LoadStatus::kOk) << older.message;
+  EXPECT_EQ(older.state->region3_drive_cells[1].early_misses, 0);
   const std::vector<std::pair<std::function<void(nlohmann::json&)>, std::string>> bad = {
       {[](nlohmann::json& c) { c[1]["trusted"] = "yes"; }, "'region3_drive_cells[1].trusted' must be true or false"},
       {[](nlohmann::json& c) { c[1]["oil_c"] = 200.0; }, "'region3_drive_cells[1].oil_c' must be an oil temperature"},
       {[](nlohmann::json& c) { c[1]["oil_c"] = "95 degC"; }, "'region3_drive_cells[1].oil_c' must be an oil temperature"},
       {[](nlohmann::json& c) { c[1]["margin_pa"] = -5e3; }, "'region3_drive_cells[1].margin_pa' must be a pressure"},
       {[](nlohmann::json& c) { c[1]["margin_pa"] = 1e9; }, "'region3_drive_cells[1].margin_pa' must be a pressure"},
+      {[](nlohmann::json& c) { c[1]["early_misses"] = -1; }, "'region3_drive_cells[1].early_misses' must be a whole number"},
+      {[](nlohmann::json& c) { c[1]["early_misses"] = 1.5; }, "'region3_drive_cells[1].early_misses' must be a whole number"},
       {[](nlohmann::json& c) { c[0] = 80.0; }, "'region3_drive_cells[0]' must be an object"},
       {[](nlohmann::json& c) { c = "none"; }, "'region3_drive_cells' must be an array"},
       {[](nlohmann::json& c) {

@@ -142,6 +142,7 @@ def test_controller_config_takes_units(tmp_path):
     ("[adapter]\njacobian = \"newton\"\n", 'adapter.jacobian must be "kalman", "rls" or "lms"'),
     ("[adapter]\nwindow_shifts = 0\n", "adapter.window_shifts must be a whole number of shifts from 1 to 100"),
     ("[adapter]\nevery_n_shifts = 2.5\n", "adapter.every_n_shifts must be a whole number of shifts from 1 to 100"),
+    ("[loops]\nregion3_drive_confirm = 0\n", "loops.region3_drive_confirm must be a whole number of shifts from 1 to 100"),
     ("[adapter]\nk_prior = \"5 psi\"\n", "'psi' is a pressure (Pa), but adapter.k_prior is a time (s)"),
     ("[adapter]\nmax_step = 0\n", "adapter.max_step must be positive"),
     ("[adapter]\nfd_step = 0\n", "adapter.fd_step must be above 0 and at most 0.4"),

@@ -217,6 +217,24 @@ struct ClosedLoopParams {
   double region3_drive_step_down_pa = 15e3;
   double region3_drive_step_up_pa = 1e3;
   double region3_drive_trust_s = 0.005;
+  // A driven shift whose plates came early lowers the margin only when the cell's driven
+  // shifts before it in that oil did too, this many in a row (Region3DriveCell::early_misses;
+  // 1: every one, as before session 26). Why: at 25 % pedal the early misses are mostly the
+  // breakaway's read, not the piston. In session 25's campaign (225 runs, 30 shifts) 145
+  // driven shifts stepped down, and in 114 of them the model's t34 was within the trust of
+  // the plant's true one: the read had come early (all 75 from the tenth shift on; x_free
+  // -10 % 34 of 38). And a step down costs 15 shifts of step-ups to undo, so each read early by the slip's
+  // noise left the drive lower and the next tie-up longer (x_free -10 %: reads early by 6-13
+  // ms took the margin from 94 to 79 kPa). What the piston's own early plates give is
+  // systematic and repeats shift after shift. Full campaign at 25 % (/tmp/s26/C2 against
+  // /tmp/s25/D3): x_free -10 %'s t34 p95 7.3 -> 5.2 ms, its tie-up p95 4.6 -> 2.1 (from the
+  // tenth shift: 4.5 -> 1.2, its margin's median 92 -> 100 kPa), its learned dip -1.5 ->
+  // -3.2 N m against the baseline's; the other plants within the campaign's noise; 225 / 225
+  // converged, all against the truth. With the oil at 80 / 95 / 110 degC in turn the same at
+  // 80 and 95 degC (x_free -10 % tie-up p95 4.1 -> 1.2 ms at 80) and nothing at 110, where
+  // the drive's wait keeps it off (region3_drive_after_release_s); 30 % pedal 161 / 216
+  // converged against 164 / 213.
+  int region3_drive_confirm = 2;
   // The trust and the margin are kept per oil (Theta1::region3_drive_cells, a TCU's
   // adaptive table): a shift is driven by the trust of the last shift in oil within
   // region3_drive_oil_band_c of its own, and teaches the cell within region3_drive_cell_c of

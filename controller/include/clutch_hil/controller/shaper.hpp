@@ -40,8 +40,11 @@ struct Region3DriveCell {
   // The drive's margin learned in this oil (Pa; < 0: none yet, the configured
   // ClosedLoopParams::region3_drive_pa, which also bounds it).
   double margin_pa = -1;
+  // Driven shifts in a row in this oil whose plates came before the model said (more than
+  // the trust): the margin steps down once ClosedLoopParams::region3_drive_confirm have.
+  int early_misses = 0;
   bool operator==(const Region3DriveCell& o) const {
-    return trusted == o.trusted && margin_pa == o.margin_pa &&
+    return trusted == o.trusted && margin_pa == o.margin_pa && early_misses == o.early_misses &&
            (oil_c == o.oil_c || (std::isnan(oil_c) && std::isnan(o.oil_c)));
   }
 };
