@@ -69,7 +69,15 @@ double region3_drive_floor_pa(ControllerState& s, const ControllerParams& p, dou
     const double release_s = s.t_inertia_start_s >= 0 ? s.t_inertia_start_s : s.t_torque_start_s + p.loops.torque_phase_s;
     const double earliest_s = release_s + p.loops.region3_drive_after_release_s;
     const double t34_s = model_t34_forecast_s(s.est, floor_pa, s.shaper.oil_temp_c, p.dt_s, earliest_s - s.est.t_s, p.model);
-    if (t34_s >= 0 && t34_s < earliest_s) return 0.0;  // it would be there too soon: not yet
+    if (t34_s >= 0 && t34_s < earliest_s) {
+      // Too soon driven; but if the piston on the shift's own command would be there as soon,
+      // holding the floor off only makes the step at the plates smaller.
+      const double undriven_s =
+          p.loops.region3_drive_wait_checks_undriven
+              ? model_t34_forecast_s(s.est, s.onc_cmd_pa, s.shaper.oil_temp_c, p.dt_s, earliest_s - s.est.t_s, p.model)
+              : -1;
+      if (undriven_s < 0 || undriven_s >= earliest_s) return 0.0;  // not yet
+    }
   }
   s.region3_drive_started = true;
   s.current.region3_driven = true;

@@ -248,6 +248,7 @@ int main(int argc, char** argv) {
                        {"region3_drive_oil_band_c", loops.region3_drive_oil_band_c},
                        {"region3_drive_cell_c", loops.region3_drive_cell_c},
                        {"region3_drive_after_release_s", loops.region3_drive_after_release_s},
+                       {"region3_drive_wait_checks_undriven", loops.region3_drive_wait_checks_undriven},
                        {"speed_change_s", loops.speed_change_s},
                        {"speed_change_reaim", loops.speed_change_reaim},
                        {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},

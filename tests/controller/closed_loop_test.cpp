@@ -930,7 +930,9 @@ TEST(ClosedLoop, TheRegion3DriveKeepsATrustInEachOil) {
 // shifts meet a clutch that lets go at the plates (x_max -10 %, the traced plant; shifts
 // 9-29 in 95 and 110 degC oil). With the speed change re-aimed (the default since session
 // 23) the untimed tie-up is shorter, 4.0 ms against 0.7 timed, and the wait's dip 45.4
-// against 47.9 N m (with the one ramp, L2 held: a tie-up of 13.3 against 0.7 ms).
+// against 47.9 N m (with the one ramp, L2 held: a tie-up of 13.3 against 0.7 ms). Session
+// 26 (the margin's confirmation, the wait giving way where the piston is as soon undriven):
+// 13 driven shifts timed, 0.7 ms, dip 44.0 N m; untimed 9, 7.0 ms, 54.3.
 TEST(ClosedLoop, TheRegion3DriveWaitsForTheOffGoingClutchsRelease) {
   struct Figures {
     int driven = 0;
@@ -970,6 +972,45 @@ TEST(ClosedLoop, TheRegion3DriveWaitsForTheOffGoingClutchsRelease) {
   EXPECT_LT(timed.tie_up_ms, 0.5 * untimed.tie_up_ms);
   EXPECT_LT(timed.det_err_t34_ms, 0.5 * untimed.det_err_t34_ms);
   EXPECT_LT(timed.dip_nm, untimed.dip_nm - 1.5);
+}
+
+// The wait holds the drive's floor off only while that delays the plates (closed_loop.hpp,
+// region3_drive_wait_checks_undriven). On x_free -10 % in 110 degC oil the piston reaches
+// the plates ~40 ms after the release on the shift's own command, before the wait's 50 ms:
+// held off, the drive never came on there, and the smaller step at the plates left the
+// off-going clutch holding 5-7 ms (t34 read that late, the dip 44-47 N m). Shifts 9-29 in
+// 110 degC oil, the oils in turn.
+TEST(ClosedLoop, TheRegion3DrivesWaitGivesWayWhereThePistonGetsThereAsSoonUndriven) {
+  struct Figures {
+    int hot = 0, driven = 0;
+    std::vector<double> tie_up_ms;
+    double dip_nm = 0;
+  };
+  auto run = [](bool checks_undriven) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.onc.x_free_m *= 0.9;
+    cfg.controller.loops.region3_drive_wait_checks_undriven = checks_undriven;
+    Figures f;
+    run_through_oil_cycle(cfg, 30, [&](const harness::ShiftRecord& r, const controller::ControllerState&) {
+      const auto& m = r.summary;
+      if (m.index < 9 || r.truth.oil_temperature_c < 105 || r.truth.ofg_release_s < 0 || r.truth.t34_s < 0) return;
+      ++f.hot;
+      f.driven += m.region3_driven;
+      f.tie_up_ms.push_back(1e3 * (r.truth.ofg_release_s - r.truth.t34_s));
+      f.dip_nm += r.truth_quality.torque_dip_nm;
+    });
+    f.dip_nm /= std::max(1, f.hot);
+    std::printf("the wait %s: %d of %d shifts in 110 degC oil driven, tie-up median %.1f ms, true dip %.1f N m\n",
+                checks_undriven ? "gives way where the piston is as soon undriven" : "on the driven forecast alone",
+                f.driven, f.hot, quantile(f.tie_up_ms, 0.5), f.dip_nm);
+    EXPECT_GE(f.hot, 6);
+    return f;
+  };
+  const Figures gives_way = run(true), holds = run(false);
+  EXPECT_GT(gives_way.driven, holds.driven + 3);
+  EXPECT_GT(quantile(holds.tie_up_ms, 0.5), 3.0);
+  EXPECT_LT(quantile(gives_way.tie_up_ms, 0.5), 0.5 * quantile(holds.tie_up_ms, 0.5));
+  EXPECT_LT(gives_way.dip_nm, holds.dip_nm - 4.0);
 }
 
 // The feed-forward sized for the speed change as it is asked for

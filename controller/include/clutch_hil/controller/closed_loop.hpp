@@ -271,6 +271,24 @@ struct ClosedLoopParams {
   // (40 ms: what 80 degC gave by itself). At 80 degC alone 50 ms changes 56 of 252 runs and
   // no figure beyond its noise. 0: the floor from the declared contact.
   double region3_drive_after_release_s = 0.050;
+  // The wait holds the floor off only while it delays the plates: once the model, on the
+  // command the shift has now (the torque law's or the ratio loop's, rising as their PIs
+  // wind up against Region 3), would put the piston at the plates before the earliest time
+  // too, the floor comes on. Why: in hot oil the piston gets there that soon undriven, and
+  // the wait then only made the step at the plates smaller. Traced (x_free -10 %, oils 80 /
+  // 95 / 110 degC in turn, a calibrated start): at 110 degC the drive was off on every
+  // shift, the plates came 40-44 ms after the release on a command of 268-277 kPa and the
+  // off-going clutch held 5-7 ms (t34 read that late, the cell's trust withdrawn, dips
+  // 44-47 N m); with the floor on them, 37-46 ms, ~1 ms, 33-36 N m. Campaign with the oils
+  // in turn (/tmp/s26/C3cyc against /tmp/s26/C2cyc): x_free -10 % converged 25 / 25
+  // against the truth (22), its t34 p95 10.2 -> 8.7 ms, tie-up p95 8.0 -> 6.4 (at 110
+  // degC its median 6.6 -> 1.1, driven 1 % -> 77 % of its shifts), its dip against the
+  // baseline -6.4 -> -10.7 N m; K_is -10 %'s t34 p95 5.4 -> 4.3, tie-up 3.2 -> 1.3; the
+  // rest within noise.
+  // At 80 degC alone (/tmp/s26/C3 against /tmp/s26/C2) 3 of 252 runs change, all on x_free
+  // -10 %, and no figure beyond its noise.
+  // false: the wait on the driven forecast alone (as before session 26).
+  bool region3_drive_wait_checks_undriven = true;
   double lock_slip_radps = 2.0;
   double lock_pa = 1.2e6;
   double lock_ramp_paps = 6e6;
