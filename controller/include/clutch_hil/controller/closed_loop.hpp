@@ -223,10 +223,10 @@ struct ClosedLoopParams {
   // breakaway's read, not the piston. In session 25's campaign (225 runs, 30 shifts) 145
   // driven shifts stepped down, and in 114 of them the model's t34 was within the trust of
   // the plant's true one: the read had come early (all 75 from the tenth shift on; x_free
-  // -10 % 34 of 38). And a step down costs 15 shifts of step-ups to undo, so each read early by the slip's
-  // noise left the drive lower and the next tie-up longer (x_free -10 %: reads early by 6-13
-  // ms took the margin from 94 to 79 kPa). What the piston's own early plates give is
-  // systematic and repeats shift after shift. Full campaign at 25 % (/tmp/s26/C2 against
+  // -10 % 34 of 38). And a step down costs 15 shifts of step-ups to undo, so each read
+  // early by the slip's noise left the drive lower and the next tie-up longer (x_free -10 %:
+  // reads early by 6-13 ms took the margin from 94 to 79 kPa). What the piston's own early
+  // plates give is systematic and repeats shift after shift. Full campaign at 25 % (/tmp/s26/C2 against
   // /tmp/s25/D3): x_free -10 %'s t34 p95 7.3 -> 5.2 ms, its tie-up p95 4.6 -> 2.1 (from the
   // tenth shift: 4.5 -> 1.2, its margin's median 92 -> 100 kPa), its learned dip -1.5 ->
   // -3.2 N m against the baseline's; the other plants within the campaign's noise; 225 / 225
