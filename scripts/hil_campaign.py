@@ -5,6 +5,7 @@
                          [--pedals 20,25,40] [--shifts 30] [--jobs N] [--out DIR] [--build-dir DIR]
                          [-- CAMPAIGN_RUN_ARGS...]
     scripts/hil campaign --report-from DIR [DIR ...] [--out DIR]
+    scripts/hil campaign --compare REF_DIR NEW_DIR [--out DIR]
 
 Each run is one `campaign_run` process (the plant and the controller in one thread, in
 lockstep through the real codec): a plant config and an initial theta0 (K1, K2 scaled
@@ -27,6 +28,11 @@ parameter spread, F0 error, detection errors, quality against the baseline).
 --report-from makes summary.json and report.md again from run folders already written
 (their runs/*.json, pooled; e.g. the pieces of a campaign spread over machines, or an old
 campaign under this script's current report), into a new folder: nothing is overwritten.
+
+--compare REF NEW puts two campaigns side by side, plant by plant (a config change against
+the campaign it changes): convergence, detection p95s, and learned-minus-baseline shift
+quality with the change in it judged against both campaigns' standard errors. It writes
+compare.md into a new folder (--out) and prints it.
 """
 from __future__ import annotations
 
@@ -618,6 +624,68 @@ def write_report(out: Path, results: list[dict], shifts: int, wall: float | None
     return text
 
 
+def read_summary(folder: Path) -> dict:
+    """A campaign folder's summary.json, or ManifestError naming the folder and what is wrong."""
+    path = folder / "summary.json"
+    try:
+        s = json.loads(path.read_text())
+    except OSError as e:
+        raise ManifestError(f"--compare: {path}: {e.strerror or e}") from None
+    except json.JSONDecodeError as e:
+        raise ManifestError(f"--compare: {path}: not JSON ({e.msg}, line {e.lineno})") from None
+    if not isinstance(s, dict) or not isinstance(s.get("plants"), dict):
+        raise ManifestError(f"--compare: {path}: no 'plants' table (not a campaign summary)")
+    return s
+
+
+# Learned-minus-baseline columns of the comparison: (summary key, heading, scale to the unit shown).
+COMPARED_QUALITY = [("shift_time_s", "shift time ms", 1e3), ("true_torque_dip_nm", "dip N m", 1.0),
+                    ("true_torque_peak_nm", "peak N m", 1.0), ("true_clutch_energy_j", "energy J", 1.0)]
+
+
+def compare_summaries(ref: dict, new: dict, ref_name: str, new_name: str) -> str:
+    """Markdown: each plant of both campaigns, REF -> NEW. A quality change is called better /
+    worse where it exceeds twice the combined standard error of the two campaigns'
+    learned-minus-baseline means (lower is better in every column compared). The two are
+    combined as if independent: campaigns on the same seeds are positively correlated, so
+    this errs towards calling a change noise."""
+    def ms(v):
+        return "-" if v is None else f"{v * 1e3:.1f}"
+
+    lines = [f"# {new_name} against {ref_name}", "",
+             f"REF: `{ref_name}` (campaign_run arguments: `{' '.join(ref.get('tool_args') or []) or 'none'}`)",
+             f"NEW: `{new_name}` (campaign_run arguments: `{' '.join(new.get('tool_args') or []) or 'none'}`)", "",
+             "Each cell is REF -> NEW. Learned minus baseline: the means of the last 10 adaptive shifts "
+             "against the baseline's; the change is marked (better) / (worse) where it exceeds 2 combined SE.", "",
+             "| plant | converged | vs truth | t23 p95 ms | t34 p95 ms | tie-up p95 ms | "
+             + " | ".join(h for _, h, _ in COMPARED_QUALITY) + " |",
+             "|---" * (6 + len(COMPARED_QUALITY)) + "|"]
+    rp, np_ = ref["plants"], new["plants"]
+    for name in sorted(set(rp) & set(np_)):
+        a, b = rp[name], np_[name]
+        da, db = a.get("detection_abs_error_s") or {}, b.get("detection_abs_error_s") or {}
+        cells = [name, f"{a.get('converged')}/{a.get('runs')} -> {b.get('converged')}/{b.get('runs')}",
+                 f"{a.get('converged_against_truth')} -> {b.get('converged_against_truth')}"]
+        for k in ("t23_p95", "t34_p95", "tie_up_p95"):
+            cells.append(f"{ms(da.get(k))} -> {ms(db.get(k))}")
+        qa, qb = a.get("learned_minus_baseline") or {}, b.get("learned_minus_baseline") or {}
+        for key, _, scale in COMPARED_QUALITY:
+            x, y = qa.get(key), qb.get(key)
+            if not x or not y:
+                cells.append("-")
+                continue
+            change = (y["diff"] - x["diff"]) * scale
+            se2 = 2 * (x["se"] ** 2 + y["se"] ** 2) ** 0.5 * scale
+            verdict = " (better)" if change < -se2 else " (worse)" if change > se2 else ""
+            cells.append(f"{x['diff'] * scale:+.1f} -> {y['diff'] * scale:+.1f} ({change:+.1f} +- {se2:.1f}){verdict}")
+        lines.append("| " + " | ".join(cells) + " |")
+    for name in sorted(set(rp) - set(np_)):
+        lines.append(f"| {name} | only in REF | | | | | " + " | " * (len(COMPARED_QUALITY) - 1) + " |")
+    for name in sorted(set(np_) - set(rp)):
+        lines.append(f"| {name} | only in NEW | | | | | " + " | " * (len(COMPARED_QUALITY) - 1) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def new_folder(out: Path | None, kind: str) -> Path:
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = out or ROOT / "runs" / f"{stamp}-{kind}"
@@ -634,6 +702,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--report-from", type=Path, nargs="+", metavar="DIR",
                     help="make the summary and report again from these run folders' runs/*.json (into --out)")
+    ap.add_argument("--compare", type=Path, nargs=2, metavar=("REF", "NEW"),
+                    help="two campaign folders side by side, plant by plant (compare.md into --out)")
     ap.add_argument("--manifest", type=Path, help="one run per line (JSON); default: the thesis's grid")
     ap.add_argument("--plants", help="comma-separated plant configs for the default grid")
     ap.add_argument("--grid", type=int, default=5, help="K1 x K2 grid size of the default manifest")
@@ -646,6 +716,18 @@ def main() -> int:
     ap.add_argument("tool_args", nargs="*", metavar="-- ARG",
                     help="after --: passed to every campaign_run (e.g. -- --window 1), recorded in summary.json")
     a = ap.parse_args()
+    if a.compare:
+        try:
+            ref, new = (read_summary(d) for d in a.compare)
+        except ManifestError as e:
+            print(f"hil campaign: {e}", file=sys.stderr)
+            return 2
+        text = compare_summaries(ref, new, str(a.compare[0]), str(a.compare[1]))
+        out = new_folder(a.out, "compare")
+        (out / "compare.md").write_text(text)
+        print(text)
+        print(f"hil campaign: comparison {out / 'compare.md'}")
+        return 0
     if a.report_from:
         try:
             results, shifts, tool_args = read_runs(a.report_from)

@@ -413,3 +413,60 @@ def test_campaign_run_traces_the_shift_and_splits_its_energy_at_the_breakaway(tm
         assert chamber[0] > chamber[-1] and all(b <= a + 1.0 for a, b in zip(chamber, chamber[1:]))
     bad = run_one("--trace", str(tmp_path / "no" / "such" / "t.csv"))
     assert bad.returncode == 2 and "--trace" in bad.stderr
+
+
+def test_two_campaigns_are_compared_plant_by_plant(tmp_path):
+    """--compare REF NEW: each plant's figures side by side, a quality change called better or
+    worse only past two combined standard errors; a plant in one campaign only is named, and a
+    folder without a summary is refused naming the file."""
+    baseline_dips = [40.0, 41.5, 39.0, 42.0, 40.5, 41.0, 39.5, 40.0, 42.5, 41.0]
+    learned_dips = [46.0, 43.0, 39.0, 38.5, 40.0, 38.0, 39.5, 38.5, 40.0, 39.0, 38.0, 39.5]
+    hil = str(ROOT / "scripts/hil")
+    summaries = {}
+    for name, shift_nm, extra in (("ref", 0.0, []), ("new", -3.0, ["x_max_plus10"])):
+        d = tmp_path / f"{name}_runs"
+        (d / "runs").mkdir(parents=True)
+        runs = [synthetic_run("baseline", baseline_dips)] + [
+            synthetic_run("adaptive", [v + shift_nm + 0.3 * k for v in learned_dips]) for k in range(3)]
+        for plant in extra:
+            r = synthetic_run("adaptive", learned_dips)
+            r["plant"] = f"plant_rt/config/offnominal/{plant}.toml"
+            runs.append(r)
+        for i, r in enumerate(runs):
+            (d / "runs" / f"{i:04d}.json").write_text(json.dumps(r) + "\n")
+        p = subprocess.run([hil, "campaign", "--report-from", str(d), "--out", str(tmp_path / name)],
+                           cwd=ROOT, capture_output=True, text=True, timeout=60)
+        assert p.returncode == 0, p.stderr
+        summaries[name] = json.loads((tmp_path / name / "summary.json").read_text())
+    p = subprocess.run([hil, "campaign", "--compare", str(tmp_path / "ref"), str(tmp_path / "new"),
+                        "--out", str(tmp_path / "cmp")], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    print(p.stdout)
+    assert p.returncode == 0, p.stderr
+    text = (tmp_path / "cmp" / "compare.md").read_text()
+    assert text in p.stdout
+    row = next(line for line in text.splitlines() if line.startswith("| nominal |")).split(" | ")
+    a = summaries["ref"]["plants"]["nominal"]["learned_minus_baseline"]["true_torque_dip_nm"]
+    b = summaries["new"]["plants"]["nominal"]["learned_minus_baseline"]["true_torque_dip_nm"]
+    se2 = 2 * (a["se"] ** 2 + b["se"] ** 2) ** 0.5
+    assert abs(b["diff"] - a["diff"] + 3.0) < 1e-9 and 3.0 > se2  # the 3 N m is past the noise
+    dip = row[7]
+    assert dip.startswith(f"{a['diff']:+.1f} -> {b['diff']:+.1f} ({b['diff'] - a['diff']:+.1f} +- {se2:.1f})"), dip
+    assert dip.endswith("(better)"), dip
+    peak = row[8]  # the same 140 N m in both: no change, no verdict
+    assert "(better)" not in peak and "(worse)" not in peak, peak
+    assert row[1] == "3/3 -> 3/3" and row[2] == "3 -> 3", row
+    assert "| x_max_plus10 | only in NEW |" in text
+    # Reversed, the same change is a loss.
+    p = subprocess.run([hil, "campaign", "--compare", str(tmp_path / "new"), str(tmp_path / "ref"),
+                        "--out", str(tmp_path / "cmp2")], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and "| x_max_plus10 | only in REF |" in p.stdout, p.stderr
+    assert next(line for line in p.stdout.splitlines() if line.startswith("| nominal |")).split(" | ")[7].endswith("(worse)")
+    # A folder that is not a campaign's: refused, naming the file; nothing written.
+    p = subprocess.run([hil, "campaign", "--compare", str(tmp_path / "ref"), str(tmp_path / "ref_runs"),
+                        "--out", str(tmp_path / "cmp3")], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and f"{tmp_path / 'ref_runs' / 'summary.json'}" in p.stderr, p.stderr
+    assert not (tmp_path / "cmp3").exists()
+    (tmp_path / "ref_runs" / "summary.json").write_text("{}")
+    p = subprocess.run([hil, "campaign", "--compare", str(tmp_path / "ref"), str(tmp_path / "ref_runs")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "no 'plants' table (not a campaign summary)" in p.stderr, p.stderr
