@@ -43,7 +43,16 @@ def test_lockstep_on_vcan_with_candump_log(tmp_path):
     for r in rows:
         assert r["status"] == "ok", r
         by_msg[r["message"]] = by_msg.get(r["message"], 0) + 1
-    # Every 2 ms period has speeds, the observer and the answering command.
-    periods = {m: by_msg.get(m, 0) for m in ("TCM_Speeds", "TCM_TorqueObs", "TCU_VfsCmd")}
-    assert len(set(periods.values())) == 1 and periods["TCM_Speeds"] > 500, periods
+    # Every 2 ms period has speeds, the observer and the answering command. Until the
+    # controller is up (and after a frame lost) the plant repeats a period's frames every
+    # 200 ms (plant_rt/src/process.cpp), so a slow start in the VM sends the first period
+    # twice (CI: 701 speeds and observers against 700 commands). Periods are therefore
+    # counted by the plant time the observer carries and the command echoes (20 bits of
+    # 0.01 ms).
+    obs_ms = {round(r["signals"]["PlantSimTime"], 2) for r in rows if r["message"] == "TCM_TorqueObs"}
+    echo_ms = {round(r["signals"]["PlantTimeEcho"], 2) for r in rows if r["message"] == "TCU_VfsCmd"}
+    obs_wrapped = {round(t % 10485.76, 2) for t in obs_ms}
+    assert len(obs_ms) > 500, len(obs_ms)
+    assert obs_wrapped == echo_ms, sorted(obs_wrapped ^ echo_ms)[:10]  # every period answered
+    assert by_msg["TCM_Speeds"] == by_msg["TCM_TorqueObs"], by_msg  # sent, and repeated, together
     assert by_msg["ECM_Engine"] > 100 and by_msg["PLANT_Status"] > 50
