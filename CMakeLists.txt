@@ -24,9 +24,9 @@ if(CLUTCH_HIL_SANITIZE)
   # -O1, as the AddressSanitizer documentation advises for a usable speed. At the Debug
   # build's -O0 (Eigen's expression templates left uninlined) the unit tests ran ~7.6x
   # their host time: CI's ASan stage took 844 of its 1455 s (build 180 s, tests 664 s).
-  # At -O1, building only the unit-test executables (the asan build preset's targets):
-  # 223 + 140 s. The checks are the same (a heap overflow and a signed overflow are
-  # still reported), and assertions stay on (no NDEBUG).
+  # At -O1, building only the unit-test executables (the asan build preset's target
+  # unit_tests, tests/CMakeLists.txt): 223 + 140 s. The checks are the same (a heap
+  # overflow and a signed overflow are still reported), and assertions stay on (no NDEBUG).
   add_compile_options(-O1 -fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()

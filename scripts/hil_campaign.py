@@ -679,10 +679,9 @@ def compare_summaries(ref: dict, new: dict, ref_name: str, new_name: str) -> str
             verdict = " (better)" if change < -se2 else " (worse)" if change > se2 else ""
             cells.append(f"{x['diff'] * scale:+.1f} -> {y['diff'] * scale:+.1f} ({change:+.1f} +- {se2:.1f}){verdict}")
         lines.append("| " + " | ".join(cells) + " |")
-    for name in sorted(set(rp) - set(np_)):
-        lines.append(f"| {name} | only in REF | | | | | " + " | " * (len(COMPARED_QUALITY) - 1) + " |")
-    for name in sorted(set(np_) - set(rp)):
-        lines.append(f"| {name} | only in NEW | | | | | " + " | " * (len(COMPARED_QUALITY) - 1) + " |")
+    for where, names in (("REF", set(rp) - set(np_)), ("NEW", set(np_) - set(rp))):
+        for name in sorted(names):
+            lines.append("| " + " | ".join([name, f"only in {where}"] + [""] * (4 + len(COMPARED_QUALITY))) + " |")
     return "\n".join(lines) + "\n"
 
 

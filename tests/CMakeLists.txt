@@ -3,11 +3,20 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# The unit-labelled executables, gathered under one target: the asan build preset builds
+# only `unit_tests`, so an executable added here with this function is built (and run)
+# under the sanitizers too, where one missing from a hand-kept list would be skipped.
+add_custom_target(unit_tests)
+function(add_unit_tests target)
+  gtest_discover_tests(${target} PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+  add_dependencies(unit_tests ${target})
+endfunction()
+
 add_executable(protocol_unit_tests
   protocol/e2e_test.cpp protocol/codec_test.cpp protocol/receiver_test.cpp
   protocol/frame_log_test.cpp protocol/memory_bus_test.cpp protocol/lcm_memq_test.cpp)
 target_link_libraries(protocol_unit_tests PRIVATE clutch_protocol clutch_lcm_types GTest::gtest_main)
-gtest_discover_tests(protocol_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+add_unit_tests(protocol_unit_tests)
 
 # The hub and client over loopback TCP: real sockets, so integration.
 add_executable(protocol_socketcand_tests protocol/socketcand_test.cpp)
@@ -47,14 +56,14 @@ add_executable(plant_unit_tests plant/quasi_static_test.cpp plant/energy_test.cp
   plant/off_nominal_profiles_test.cpp plant/configs_and_sensors_test.cpp plant/friction_test.cpp)
 target_compile_definitions(plant_unit_tests PRIVATE CLUTCH_HIL_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(plant_unit_tests PRIVATE clutch_plant GTest::gtest_main)
-gtest_discover_tests(plant_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+add_unit_tests(plant_unit_tests)
 add_pytest(py_plant_process plant/test_plant_process.py integration)
 add_pytest(py_plant_vcan plant/test_plant_vcan.py vcan)
 add_pytest(py_bvls_scipy controller/test_bvls_scipy.py integration)
 
 add_executable(units_tests units/quantity_test.cpp)
 target_link_libraries(units_tests PRIVATE clutch_units GTest::gtest_main)
-gtest_discover_tests(units_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+add_unit_tests(units_tests)
 
 add_executable(controller_unit_tests controller/bvls_test.cpp controller/jacobian_test.cpp controller/store_test.cpp
   controller/estimator_test.cpp controller/sequencer_test.cpp controller/adapter_test.cpp controller/feedback_test.cpp
@@ -63,16 +72,16 @@ add_executable(controller_unit_tests controller/bvls_test.cpp controller/jacobia
 # zlib and JSON: the store tests forge files with a valid checksum around a bad value.
 find_package(ZLIB REQUIRED)
 target_link_libraries(controller_unit_tests PRIVATE clutch_controller GTest::gtest_main ZLIB::ZLIB nlohmann_json::nlohmann_json)
-gtest_discover_tests(controller_unit_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+add_unit_tests(controller_unit_tests)
 
 # Controller model against the real plant (both libraries, real CVODE): Table 2.1.
 find_package(NLopt REQUIRED)
 add_executable(controller_plant_tests controller/model_validation_test.cpp)
 target_link_libraries(controller_plant_tests PRIVATE clutch_controller clutch_plant NLopt::nlopt GTest::gtest_main)
-gtest_discover_tests(controller_plant_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+add_unit_tests(controller_plant_tests)
 add_executable(closed_loop_tests controller/closed_loop_test.cpp controller/learning_test.cpp)
 target_link_libraries(closed_loop_tests PRIVATE clutch_closed_loop GTest::gtest_main)
-gtest_discover_tests(closed_loop_tests PROPERTIES LABELS unit DISCOVERY_TIMEOUT 30)
+add_unit_tests(closed_loop_tests)
 add_pytest(py_controller_process controller/test_controller_process.py integration)
 add_pytest(py_hil_demo test_hil_demo.py integration)
 add_pytest(py_hil_campaign test_hil_campaign.py integration)
