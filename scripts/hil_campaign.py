@@ -387,12 +387,17 @@ def pi_wait_name(value) -> str:
 
 
 def speed_change_settings(settings: dict) -> str:
-    """The inertia phase's speed change (session 17): its own time in the feed-forward and
-    whether the reference was re-aimed at it. Older runs: the phase's time for both."""
+    """The inertia phase's speed change (session 17): its own time in the feed-forward,
+    whether the reference was re-aimed at it and (session 28) the converter's feed-forward
+    along its plan. Older runs: the phase's time for both."""
     if not settings.get("speed_change_s"):
         return ""
+    converter = settings.get("speed_change_ff") == "converter" and settings.get("speed_change_reaim")
     return (f", speed change {1e3 * settings['speed_change_s']:.0f} ms"
-            + (" (the reference re-aimed at its start)" if settings.get("speed_change_reaim") else ""))
+            + (" (the reference re-aimed at its start)" if settings.get("speed_change_reaim") else "")
+            + (f", then planned over {1e3 * (settings['speed_change_plan_s'] or settings['speed_change_s']):.0f} ms with "
+               f"the converter's turbine torque in the feed-forward (the ratio integral leaking over "
+               f"{1e3 * settings['ratio_integral_leak_s']:.0f} ms)" if converter else ""))
 
 
 def settings_line(settings: dict | None, tool_args: list[str]) -> str:

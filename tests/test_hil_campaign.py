@@ -121,7 +121,8 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     assert "its integral waiting for the contact: after_approach" in report
     assert ("Region-3 drive 100 kPa (down 15 / up 1 kPa per driven shift), its trust within 5 degC of oil, kept in "
             "cells 5 degC apart, its floor held until the model puts t34 50 ms past the off-going release, speed change "
-            "250 ms (the reference re-aimed at its start), first fill 105 ms then 200 kPa") in report
+            "250 ms (the reference re-aimed at its start), then planned over 290 ms with the converter's turbine torque "
+            "in the feed-forward (the ratio integral leaking over 30 ms), first fill 105 ms then 200 kPa") in report
     assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
     assert abs(run["shifts"][-1]["k1"] / 1.76e-10 - 0.5) < 0.5 * 0.05
@@ -270,6 +271,12 @@ def test_the_settings_line_names_the_torque_pis_wait_old_records_included():
     reaimed = h.settings_line(dict(base, speed_change_s=0.25, speed_change_reaim=True), [])
     assert "speed change 250 ms (the reference re-aimed at its start)" in reaimed
     assert "speed change" not in h.settings_line(base, [])  # runs from before session 17
+    converter = dict(base, speed_change_s=0.25, speed_change_reaim=True, speed_change_ff="converter",
+                     speed_change_plan_s=0.0, ratio_integral_leak_s=0.03)
+    assert ("(the reference re-aimed at its start), then planned over 250 ms with the converter's turbine torque"
+            in h.settings_line(converter, []))  # a plan of 0: the speed change's own time
+    assert "converter" not in h.settings_line(dict(converter, speed_change_ff="frozen"), [])
+    assert "converter" not in reaimed  # runs from before session 28
 
 
 def test_the_oil_line_names_each_schedule():

@@ -15,6 +15,14 @@ std::optional<TorquePiWait> torque_pi_wait_named(std::string_view name) {
   return std::nullopt;
 }
 
+const char* to_string(SpeedChangeFf f) { return f == SpeedChangeFf::kConverter ? "converter" : "frozen"; }
+
+std::optional<SpeedChangeFf> speed_change_ff_named(std::string_view name) {
+  for (auto f : {SpeedChangeFf::kFrozen, SpeedChangeFf::kConverter})
+    if (name == to_string(f)) return f;
+  return std::nullopt;
+}
+
 double ofg_drain_capacity_nm(const ClosedLoopParams& p, double t_since_release_s, double visc_ratio) {
   const double drain_s = p.ofg_drain_s * std::pow(visc_ratio, p.ofg_drain_visc_exponent);
   if (drain_s <= 0 || t_since_release_s < 0) return 0.0;

@@ -10,6 +10,18 @@
 
 namespace clutch_hil::controller {
 
+namespace {
+// A value that must be one of an option's names (named: a name -> its value, or none).
+template <class Named>
+auto named_value(const toml::node& value, Named named, const std::string& path, int line, const char* key,
+                 const char* names) {
+  const auto name = value.value<std::string>();
+  const auto v = name ? named(*name) : std::nullopt;
+  if (!v) throw std::runtime_error(fmt::format("{}:{}: {} must be {}", path, line, key, names));
+  return *v;
+}
+}  // namespace
+
 void load_controller_config(const std::string& path, ControllerParams& p, AdapterParams& a) {
   toml::table root;
   try {
@@ -58,6 +70,9 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "inertia_phase", Dim::kTime, &p.loops.inertia_phase_s},
       {"loops", "speed_change", Dim::kTime, &p.loops.speed_change_s},  // 0: inertia_phase
       {"loops", "speed_change_slip", Dim::kAngularSpeed, &p.loops.speed_change_slip_radps},
+      {"loops", "speed_change_plan", Dim::kTime, &p.loops.speed_change_plan_s},  // 0: speed_change
+      {"loops", "ratio_integral_leak", Dim::kTime, &p.loops.ratio_integral_leak_s},  // 0: none
+      {"loops", "engine_speed_tau", Dim::kTime, &p.loops.engine_speed_tau_s},
       {"loops", "ofg_margin", Dim::kDimensionless, &p.loops.ofg_margin},  // capacity over the torque still carried
       {"loops", "torque_phase_to_plates", Dim::kTorque, &p.loops.torque_phase_to_plates_nm},
       {"loops", "live_turbine_torque_tau", Dim::kTime, &p.loops.live_turbine_torque_tau_s},
@@ -98,19 +113,19 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       const std::string s(section.str()), k(key.str());
       const int line = static_cast<int>(value.source().begin.line);
       if (s == "adapter" && k == "jacobian") {
-        const auto name = value.value<std::string>();
-        const auto m = name ? jacobian_method_named(*name) : std::nullopt;
-        if (!m) throw std::runtime_error(fmt::format("{}:{}: adapter.jacobian must be \"kalman\", \"rls\" or \"lms\"", path, line));
-        a.jacobian.method = *m;
+        a.jacobian.method =
+            named_value(value, jacobian_method_named, path, line, "adapter.jacobian", "\"kalman\", \"rls\" or \"lms\"");
         continue;
       }
       if (s == "loops" && k == "torque_pi_waits_for_contact") {
-        const auto name = value.value<std::string>();
-        const auto w = name ? torque_pi_wait_named(*name) : std::nullopt;
-        if (!w)
-          throw std::runtime_error(fmt::format(
-              "{}:{}: loops.torque_pi_waits_for_contact must be \"never\", \"after_approach\" or \"always\"", path, line));
-        p.loops.torque_pi_waits_for_contact = *w;
+        p.loops.torque_pi_waits_for_contact =
+            named_value(value, torque_pi_wait_named, path, line, "loops.torque_pi_waits_for_contact",
+                        "\"never\", \"after_approach\" or \"always\"");
+        continue;
+      }
+      if (s == "loops" && k == "speed_change_ff") {
+        p.loops.speed_change_ff =
+            named_value(value, speed_change_ff_named, path, line, "loops.speed_change_ff", "\"frozen\" or \"converter\"");
         continue;
       }
       int* count = s == "adapter" && k == "every_n_shifts" ? &a.every_n_shifts

@@ -22,6 +22,10 @@ double turbine_torque_nm(const DrivelineCalibration& c, double w_e, double w_t) 
   return converter_torque_ratio(c, w_t / std::max(w_e, 1.0)) * pump_torque_nm(c, w_e, w_t);
 }
 
+double engine_speed_step_radps(const DrivelineCalibration& c, double w_e, double w_t, double t_e, double dt) {
+  return w_e + dt * (t_e - pump_torque_nm(c, w_e, w_t)) / c.engine_inertia_kgm2;
+}
+
 double onc_torque_torque_phase_nm(const DrivelineCalibration& c, double t_t, double a_t, double a_o, double t_os) {
   return (c.ratio_1 * (t_t - c.turbine_inertia_kgm2 * a_t) - c.output_inertia_kgm2 * a_o - t_os) / (c.ratio_1 - c.ratio_2);
 }

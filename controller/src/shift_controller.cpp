@@ -378,6 +378,8 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     if (!shifting(s.phase)) s.turbine_torque_est_nm += dt / p.turbine_torque_tau_s * (tt - s.turbine_torque_est_nm);
     if (!shifting(s.phase)) s.turbine_torque_live_nm = s.turbine_torque_est_nm;
     else s.turbine_torque_live_nm += std::min(1.0, dt / std::max(dt, p.loops.live_turbine_torque_tau_s)) * (tt - s.turbine_torque_live_nm);
+    if (s.engine_lp_radps == 0) s.engine_lp_radps = in.engine_radps;
+    s.engine_lp_radps += std::min(1.0, dt / std::max(dt, p.loops.engine_speed_tau_s)) * (in.engine_radps - s.engine_lp_radps);
   }
   const double onc_slip_radps = in.turbine_radps - p.driveline.ratio_2 * in.output_radps;
   if (s.phase >= Phase::kInertia && s.phase != Phase::kAborted) {
@@ -513,6 +515,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.phase_start_s = in.t_s;
         s.t_inertia_start_s = in.t_s;
         s.t_speed_change_s = -1;
+        s.t_plan_s = -1;
         s.ofg_slipping = false;
         s.w_o_at_inertia = in.output_radps;
         // The turbine torque now: the converter has answered the drag, so the frozen value
@@ -552,26 +555,56 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         const double frac = std::min(1.0, (in.t_s - s.phase_start_s) / p.loops.inertia_phase_s);
         double sr_target = d.ratio_1 + (d.ratio_2 - d.ratio_1) * frac;
         const double change_s = p.loops.speed_change_s > 0 ? p.loops.speed_change_s : p.loops.inertia_phase_s;
+        // Not on a shift run on to the plates: its push is the live turbine torque's and the
+        // off-going clutch's overpowering (ClosedLoopParams::torque_phase_to_plates_nm).
+        const bool converter_ff = p.loops.speed_change_ff == SpeedChangeFf::kConverter && p.loops.speed_change_reaim &&
+                                  !s.current.torque_phase_to_plates;
+        // The change's plan once it is under way (ClosedLoopParams::speed_change_ff).
+        const double plan_s = converter_ff && p.loops.speed_change_plan_s > 0 ? p.loops.speed_change_plan_s : change_s;
+        const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
+        double plan_f = 0;  // how far along the reference's ramp to 2nd (0..1), once re-aimed
         if (p.loops.speed_change_reaim) {
           // From where the reference stands, not from the measured ratio: a reference that
           // jumped back would drop the PI's proportional push just after the breakaway,
-          // where the shaft's torque is recovering from its dip.
+          // where the shaft's torque is recovering from its dip (and, at low pedal, where the
+          // slip creeps before the plates, the push that takes the piston there).
           const double ofg_slip_radps = d.ratio_1 * in.output_radps - in.turbine_radps;
           if (s.t_speed_change_s < 0 && ofg_slip_radps >= p.loops.speed_change_slip_radps) {
-            const double rate = (d.ratio_1 - d.ratio_2) * in.output_radps / change_s;  // rad/s^2
+            const double rate = (d.ratio_1 - d.ratio_2) * in.output_radps / plan_s;  // rad/s^2
             s.t_speed_change_s = std::max(s.phase_start_s, in.t_s - ofg_slip_radps / std::max(1.0, rate));
             s.t_ratio_reaim_s = in.t_s;
             s.ratio_ref_at_reaim = sr_target;
           }
+          // kConverter: the plan, from the measured ratio, once the change is under way and
+          // the model is at the plates. Why not at the re-aim itself: at 15 % pedal on K_is
+          // +10 % the slip creeps past speed_change_slip before the plates, and the plan's
+          // push from there steepened the creep into what the watch took for the plates'
+          // breakaway (t34 p90 8.3 ms against 2.4, three seeds of 10 calibrated shifts); with
+          // the plan's reference but no push until t34 was settled, the piston was left short
+          // of the plates (64.6 ms). Bumpless: the proportional push the jump back to the
+          // measured ratio would drop goes into the integral, which then leaks
+          // (ratio_integral_leak_s); without it that step cost the same test 4.4 ms.
+          if (converter_ff && s.t_speed_change_s >= 0 && s.t_plan_s < 0 && s.est.region == 4) {
+            s.t_plan_s = in.t_s;
+            if (p.loops.ki_ratio_pas > 0) s.ratio_pi.integral += p.loops.kp_ratio_pa * (sr - s.ratio_ref) / p.loops.ki_ratio_pas;
+            s.ratio_at_plan = sr;
+            s.engine_plan_radps = s.engine_lp_radps;
+            s.w_o_at_plan = in.output_radps;
+          }
+          const bool planned = s.t_plan_s >= 0;
           if (s.t_speed_change_s >= 0) {
-            const double left_s = s.t_speed_change_s + change_s - s.t_ratio_reaim_s;
-            const double f = left_s > 0 ? std::min(1.0, (in.t_s - s.t_ratio_reaim_s) / left_s) : 1.0;
-            sr_target = s.ratio_ref_at_reaim + (d.ratio_2 - s.ratio_ref_at_reaim) * f;
+            const double from_s = planned ? s.t_plan_s : s.t_ratio_reaim_s;
+            const double from_ratio = planned ? s.ratio_at_plan : s.ratio_ref_at_reaim;
+            const double left_s = s.t_speed_change_s + plan_s - from_s;
+            plan_f = left_s > 0 ? std::min(1.0, (in.t_s - from_s) / left_s) : 1.0;
+            sr_target = from_ratio + (d.ratio_2 - from_ratio) * plan_f;
           }
         }
-        const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
-        const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / change_s;  // rad/s^2
+        // The deceleration asked for: before the change, that of one speed_change_s long
+        // (the push at the plates); once under way, the plan's.
+        const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / (s.t_speed_change_s >= 0 ? plan_s : change_s);  // rad/s^2
         double tt_ff = tt;
+        const bool converter_push = s.t_plan_s >= 0;
         s.ofg_slipping = s.ofg_slipping || d.ratio_1 * in.output_radps - in.turbine_radps >= p.loops.speed_change_slip_radps;
         // The drag's push (ClosedLoopParams::ofg_drag_ff) once the off-going clutch drags,
         // not holds: before its breakaway it carries what the on-coming one does not (and at
@@ -588,11 +621,23 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
           const double ofg_capacity_nm = s.ofg_at_handover_nm * p.loops.ofg_margin *
                                          std::exp(-(in.t_s - s.t_inertia_start_s) / p.ofg_vent_tau_s);
           tt_ff = std::max(tt, s.turbine_torque_live_nm) + p.loops.ofg_overpower * ofg_capacity_nm;
-        } else if (p.loops.ofg_drag_ff > 0 && s.ofg_slipping && s.est.region == 4 && t34_settled(s, p)) {
-          tt_ff += p.loops.ofg_drag_ff * ofg_drain_capacity_nm(p.loops, in.t_s - s.t_inertia_start_s,
-                                                               oil_viscosity_ratio(p.model, s.shaper.oil_temp_c));
+        } else {
+          if (p.loops.ofg_drag_ff > 0 && s.ofg_slipping && s.est.region == 4 && t34_settled(s, p))
+            tt_ff += p.loops.ofg_drag_ff * ofg_drain_capacity_nm(p.loops, in.t_s - s.t_inertia_start_s,
+                                                                 oil_viscosity_ratio(p.model, s.shaper.oil_temp_c));
+          if (converter_push) {
+            // The turbine on the plan (the output speed as at the re-aim: the measured one
+            // carries the shaft's oscillation into the converter's steep map), the engine
+            // predicted against it; only the rise over the frozen value is added.
+            const double wt_plan = (s.ratio_at_plan + (d.ratio_2 - s.ratio_at_plan) * plan_f) * s.w_o_at_plan;
+            s.engine_plan_radps = engine_speed_step_radps(d, s.engine_plan_radps, wt_plan, in.engine_torque_nm, dt);
+            tt_ff += std::max(0.0, turbine_torque_nm(d, s.engine_plan_radps, wt_plan) - tt);
+          }
         }
+        s.ratio_ref = sr_target;
         const double ff = p.onc_map.pressure_for(tt_ff + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
+        if (converter_push && p.loops.ratio_integral_leak_s > 0)
+          s.ratio_pi.integral *= std::exp(-dt / p.loops.ratio_integral_leak_s);
         const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);
         s.onc_cmd_pa = std::clamp(std::max(ff + fb, region3_drive_floor_pa(s, p, onc_slip_radps)), 0.0, p.line_pa);
       }

@@ -562,7 +562,10 @@ TEST(ClosedLoop, TheRegion3DrivesMarginComesDownWhereTheModelMissesTheDrivenT34)
 // are the breakaway's read, early by the slip's noise; each one took 15 kPa, which the
 // margin won back over 15 shifts, and the smaller step at the plates held the off-going
 // clutch longer (a tie-up, t34 read that late). Two seeds from the calibration, the
-// shifts from the tenth on.
+// shifts from the tenth on. On the frozen turbine torque in the speed change's feed-forward,
+// where it was measured (session 26); with the converter's along the plan (the default
+// since session 28) the early reads cost less, and the same two seeds read tie-up p90 2.1
+// -> 1.0 ms, |t34 error| p90 3.7 -> 3.0 ms, lowest margin 85 -> 100 kPa.
 TEST(ClosedLoop, AnEarlyReadAloneLeavesTheRegion3DrivesMarginAndTheTieUpShort) {
   struct Figures {
     std::vector<double> tie_up_ms, abs_err_ms;
@@ -576,6 +579,7 @@ TEST(ClosedLoop, AnEarlyReadAloneLeavesTheRegion3DrivesMarginAndTheTieUpShort) {
       cfg.plant.sequence.repetitions = 30;
       cfg.plant.onc.x_free_m *= 0.9;
       cfg.controller.loops.region3_drive_confirm = confirm;
+      cfg.controller.loops.speed_change_ff = controller::SpeedChangeFf::kFrozen;
       auto learn = learning_from(cfg);
       cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
         EXPECT_FALSE(r.summary.aborted) << r.summary.abort_reason;
@@ -932,7 +936,10 @@ TEST(ClosedLoop, TheRegion3DriveKeepsATrustInEachOil) {
 // 23) the untimed tie-up is shorter, 4.0 ms against 0.7 timed, and the wait's dip 45.4
 // against 47.9 N m (with the one ramp, L2 held: a tie-up of 13.3 against 0.7 ms). Session
 // 26 (the margin's confirmation, the wait giving way where the piston is as soon undriven):
-// 13 driven shifts timed, 0.7 ms, dip 44.0 N m; untimed 9, 7.0 ms, 54.3.
+// 13 driven shifts timed, 0.7 ms, dip 44.0 N m; untimed 9, 7.0 ms, 54.3. Session 28 (the
+// converter's turbine torque in the speed change's feed-forward): 13 driven timed, 0.7 ms,
+// t34 read -0.1 ms; untimed 6 driven, 1.5 ms, t34 read +4.8 ms late; the dips now equal
+// (44.6 against 44.3 N m), so the wait is kept for the read and the driven share.
 TEST(ClosedLoop, TheRegion3DriveWaitsForTheOffGoingClutchsRelease) {
   struct Figures {
     int driven = 0;
@@ -968,10 +975,11 @@ TEST(ClosedLoop, TheRegion3DriveWaitsForTheOffGoingClutchsRelease) {
   const Figures timed = run(controller::ClosedLoopParams{}.region3_drive_after_release_s), untimed = run(0);
   ASSERT_GE(timed.driven, 6);
   ASSERT_GE(untimed.driven, 6);
-  EXPECT_GT(untimed.tie_up_ms, 3.0);
+  EXPECT_GT(untimed.det_err_t34_ms, 3.0);  // read late, at the tie-up's breakaway
   EXPECT_LT(timed.tie_up_ms, 0.5 * untimed.tie_up_ms);
   EXPECT_LT(timed.det_err_t34_ms, 0.5 * untimed.det_err_t34_ms);
-  EXPECT_LT(timed.dip_nm, untimed.dip_nm - 1.5);
+  EXPECT_GT(timed.driven, untimed.driven);
+  EXPECT_LT(timed.dip_nm, untimed.dip_nm + 1.0);
 }
 
 // The wait holds the drive's floor off only while that delays the plates (closed_loop.hpp,
@@ -1054,6 +1062,36 @@ TEST(ClosedLoop, TheSpeedChangesFeedForwardSharpensTheBreakawaysT34) {
   EXPECT_LT(sized, phase - 0.5);
 }
 
+namespace {
+// The speed change's figures over a run (the plant's breakaway to lock-up, the true clutch
+// energy and peak), means over its shifts, an adaptive run's first `skip` left out (they
+// learn). Runs cfg with the learning when cfg.controller.shaper.adaptive.
+struct ChangeMeans {
+  double change_ms = 0, energy_j = 0, peak_nm = 0;
+  int n = 0;
+};
+ChangeMeans run_counting_changes(harness::ClosedLoopConfig cfg, int shifts, int skip) {
+  ChangeMeans f;
+  const bool adaptive = cfg.controller.shaper.adaptive;
+  cfg.plant.sequence.repetitions = shifts;
+  auto learn = learning_from(cfg);
+  cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
+    EXPECT_FALSE(r.summary.aborted) << r.summary.abort_reason;
+    if (adaptive) learn(r, cs, cp);
+    if ((adaptive && r.summary.index < skip) || r.truth.ofg_release_s < 0 || r.truth.lockup_s < 0) return;
+    f.change_ms += 1e3 * (r.truth.lockup_s - r.truth.ofg_release_s);
+    f.energy_j += r.truth_quality.clutch_energy_j;
+    f.peak_nm += r.truth_quality.torque_peak_nm;
+    ++f.n;
+  };
+  EXPECT_EQ(harness::run_closed_loop(cfg).shifts.size(), static_cast<size_t>(shifts));
+  f.change_ms /= std::max(1, f.n);
+  f.energy_j /= std::max(1, f.n);
+  f.peak_nm /= std::max(1, f.n);
+  return f;
+}
+}  // namespace
+
 // The reference re-aimed at the speed change (ClosedLoopParams::speed_change_reaim). With
 // the phase's one ramp, a learned shift, whose plates come sooner into the phase, gets a
 // longer and gentler change than the baseline's (x_free +10 %: campaign peak 135.3 against
@@ -1063,35 +1101,21 @@ TEST(ClosedLoop, TheSpeedChangesFeedForwardSharpensTheBreakawaysT34) {
 // 4-7 N m, re-aimed the learned one's more (6.7 against 3.7), so the gap it leaves there
 // (3.9 N m) is not the re-aim's to close (TheOffGoingClutchsDragInTheFeedForwardCutsThePeak).
 TEST(ClosedLoop, TheReaimedSpeedChangeRunsLearnedAndBaselineShiftsAlike) {
-  struct Figures {
-    double change_ms = 0, energy_j = 0, peak_nm = 0;  // breakaway to lock-up; means over the shifts counted
-  };
+  using Figures = ChangeMeans;
   auto run = [](bool reaim, bool adaptive) {
-    Figures f;
-    int n = 0;
     harness::ClosedLoopConfig cfg;
     cfg.seed = 2;
     cfg.plant.onc.x_free_m *= 1.1;
-    cfg.plant.sequence.repetitions = adaptive ? 30 : 10;
     cfg.controller.loops.speed_change_s = 0.25;
     cfg.controller.loops.speed_change_reaim = reaim;
     cfg.controller.loops.ofg_drag_ff = 0;
+    // The re-aim's own effect, on the frozen turbine torque it was measured with: the
+    // converter's along the plan needs the re-aim (TheConvertersTurbineTorqueRunsTheSpeed-
+    // ChangeOnItsPlan compares the two with it).
+    cfg.controller.loops.speed_change_ff = controller::SpeedChangeFf::kFrozen;
     cfg.controller.shaper.adaptive = adaptive;
-    auto learn = learning_from(cfg);
-    cfg.after_shift = [&](const harness::ShiftRecord& r, controller::ControllerState& cs, controller::ControllerParams& cp) {
-      EXPECT_FALSE(r.summary.aborted) << r.summary.abort_reason;
-      if (adaptive) learn(r, cs, cp);
-      if ((adaptive && r.summary.index < 10) || r.truth.ofg_release_s < 0 || r.truth.lockup_s < 0) return;
-      f.change_ms += 1e3 * (r.truth.lockup_s - r.truth.ofg_release_s);
-      f.energy_j += r.truth_quality.clutch_energy_j;
-      f.peak_nm += r.truth_quality.torque_peak_nm;
-      ++n;
-    };
-    EXPECT_EQ(harness::run_closed_loop(cfg).shifts.size(), adaptive ? 30u : 10u);
-    EXPECT_GE(n, 8);
-    f.change_ms /= std::max(1, n);
-    f.energy_j /= std::max(1, n);
-    f.peak_nm /= std::max(1, n);
+    const Figures f = run_counting_changes(cfg, adaptive ? 30 : 10, 10);
+    EXPECT_GE(f.n, 8);
     std::printf("reference %-30s %-8s: breakaway to lock-up %.1f ms, clutch energy %.0f J, peak %.1f N m\n",
                 reaim ? "re-aimed at the speed change," : "the phase's one ramp,", adaptive ? "learned" : "baseline",
                 f.change_ms, f.energy_j, f.peak_nm);
@@ -1104,6 +1128,52 @@ TEST(ClosedLoop, TheReaimedSpeedChangeRunsLearnedAndBaselineShiftsAlike) {
   EXPECT_LT(std::abs(reaimed_baseline.peak_nm - reaimed_learned.peak_nm), 0.4 * one_gap);
   EXPECT_GT(reaimed_learned.peak_nm, one_learned.peak_nm + 0.5);
   EXPECT_LT(reaimed_baseline.peak_nm, one_baseline.peak_nm - 0.5);
+}
+
+// The converter's turbine torque along the speed change's plan in the feed-forward
+// (ClosedLoopParams::speed_change_ff). With the torque frozen at the shift's start the ratio
+// PI carries the turbine torque's rise over the change (~47 -> ~104 N m) and the ratio lags
+// its reference all through it; how far depends on where the breakaway fell in the phase,
+// so on K_is +10 % a learned shift (breaking away earlier) ran a longer change and
+// dissipated more than the baseline's. With the converter's torque the change follows its
+// plan and the two strategies' changes run alike.
+TEST(ClosedLoop, TheConvertersTurbineTorqueRunsTheSpeedChangeOnItsPlan) {
+  struct Figures : ChangeMeans {
+    double lag_rms = 0;  // the ratio off its reference through the change
+  };
+  auto run = [](controller::SpeedChangeFf ff, bool adaptive) {
+    double lag_sq = 0;
+    int lag_n = 0;
+    harness::ClosedLoopConfig cfg;
+    cfg.seed = 1;
+    cfg.plant.onc.k_iso_npm *= 1.1;
+    cfg.controller.loops.speed_change_ff = ff;
+    cfg.controller.shaper.adaptive = adaptive;
+    cfg.on_tick = [&](const plant::PlantSim&, const controller::ControllerState& cs, const controller::ControllerInputs& in) {
+      if (cs.phase != controller::Phase::kInertia || cs.t_speed_change_s < 0 || in.output_radps < 1) return;
+      const double e = in.turbine_radps / in.output_radps - cs.ratio_ref;
+      lag_sq += e * e;
+      ++lag_n;
+    };
+    Figures f;
+    static_cast<ChangeMeans&>(f) = run_counting_changes(cfg, adaptive ? 30 : 12, 15);
+    EXPECT_GE(f.n, 10);
+    f.lag_rms = std::sqrt(lag_sq / std::max(1, lag_n));
+    std::printf("turbine torque %-9s %-8s: ratio off its reference (rms) %.3f, breakaway to lock-up %.1f ms, clutch "
+                "energy %.0f J, peak %.1f N m\n",
+                controller::to_string(ff), adaptive ? "learned" : "baseline", f.lag_rms, f.change_ms, f.energy_j, f.peak_nm);
+    return f;
+  };
+  using controller::SpeedChangeFf;
+  const Figures frozen_l = run(SpeedChangeFf::kFrozen, true), frozen_b = run(SpeedChangeFf::kFrozen, false);
+  const Figures conv_l = run(SpeedChangeFf::kConverter, true), conv_b = run(SpeedChangeFf::kConverter, false);
+  EXPECT_LT(conv_l.lag_rms, 0.5 * frozen_l.lag_rms);
+  EXPECT_LT(conv_b.lag_rms, 0.5 * frozen_b.lag_rms);
+  const double frozen_gap_j = frozen_l.energy_j - frozen_b.energy_j, conv_gap_j = conv_l.energy_j - conv_b.energy_j;
+  EXPECT_GT(frozen_gap_j, 15.0);
+  EXPECT_LT(conv_gap_j, frozen_gap_j - 15.0);
+  EXPECT_LT(conv_l.peak_nm, frozen_l.peak_nm);
+  EXPECT_LT(conv_l.energy_j, frozen_l.energy_j);
 }
 
 // A locked clutch never carries more than its static capacity (plant,
@@ -1323,7 +1393,11 @@ TEST(ClosedLoop, TheOffGoingClutchDrainsAsCalibratedInEachOil) {
 
 // The off-going clutch's drag in the inertia phase's feed-forward (ClosedLoopParams::
 // ofg_drag_ff): without it the ratio loop makes up the drag late, and its integral, wound
-// up, meets the drag's end as the change finishes: the peak.
+// up, meets the drag's end as the change finishes: the peak. On the frozen turbine torque in
+// the speed change's feed-forward, where it was measured (session 25). With the converter's
+// along the plan (the default since session 28) the loop lags far less and the drag's push
+// gains less: the same 10 baseline shifts peak 121.6 against 123.6 N m, energy 1695 against
+// 1698 J, dip 43.0 against 42.5.
 TEST(ClosedLoop, TheOffGoingClutchsDragInTheFeedForwardCutsThePeak) {
   struct Figures {
     double peak_nm = 0, dip_nm = 0, energy_j = 0;
@@ -1334,6 +1408,7 @@ TEST(ClosedLoop, TheOffGoingClutchsDragInTheFeedForwardCutsThePeak) {
     cfg.plant.sequence.repetitions = 10;
     cfg.controller.shaper.adaptive = false;
     cfg.controller.loops.ofg_drag_ff = drag_ff;
+    cfg.controller.loops.speed_change_ff = controller::SpeedChangeFf::kFrozen;
     const auto r = harness::run_closed_loop(cfg);
     EXPECT_EQ(r.shifts.size(), 10u);
     Figures f;

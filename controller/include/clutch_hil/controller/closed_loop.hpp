@@ -10,7 +10,10 @@
 // pressure is the feed-forward of turbine torque plus the torque J_t (r1 - r2) w_o / T_sc
 // that decelerates the turbine side over the speed change's own time T_sc (it begins only
 // at the off-going clutch's breakaway), plus a PI on the speed-ratio error. Lock-up when
-// the slip is small.
+// the slip is small. Once the speed change is under way, the turbine torque in that
+// feed-forward is the converter's along the change's plan (SpeedChangeFf::kConverter):
+//   J_e w_e' = T_e - T_p(w_e, w_t,plan),   T_t = TR(w_t,plan / w_e) T_p(w_e, w_t,plan)
+// with the engine's speed w_e predicted from the change's start (feedback.hpp's maps).
 #pragma once
 
 #include <optional>
@@ -23,6 +26,12 @@ enum class TorquePiWait { kNever, kAfterApproach, kAlways };
 // "never", "after_approach", "always": the names in configs and in the campaign's records.
 const char* to_string(TorquePiWait w);
 std::optional<TorquePiWait> torque_pi_wait_named(std::string_view name);
+
+// The turbine torque in the speed change's feed-forward (ClosedLoopParams::speed_change_ff).
+enum class SpeedChangeFf { kFrozen, kConverter };
+// "frozen", "converter": the names in configs and in the campaign's records.
+const char* to_string(SpeedChangeFf f);
+std::optional<SpeedChangeFf> speed_change_ff_named(std::string_view name);
 
 // Region-4 capacity T = mu(slip) R N (P A - F0), with the friction material's calibrated
 // curve mu(slip) = mu + mu_slope tanh(|slip| / slip_ref) (from its bench test).
@@ -129,6 +138,44 @@ struct ClosedLoopParams {
   // 225 against 222 / 224.
   bool speed_change_reaim = true;
   double speed_change_slip_radps = 5.0;
+  // The turbine torque in the speed change's feed-forward, once the change is under way
+  // (beyond the thesis, session 28). kFrozen: the value frozen at the shift's start, and the
+  // ratio PI makes up the rest. kConverter: once re-aimed with the model at the plates, the
+  // reference is planned afresh from the measured ratio to 2nd at speed_change_plan_s from
+  // the change's start (bumpless: the proportional push that jump drops goes into the
+  // integral, which then leaks with ratio_integral_leak_s), and the feed-forward carries the
+  // converter's turbine torque along that plan (the header's equations), the engine's speed
+  // predicted from its low-passed measurement (engine_speed_tau_s) then. Not on a shift run
+  // on to the plates (torque_phase_to_plates_nm), which has its own push.
+  // Why: over a change the turbine torque rises from ~47 to ~104 N m (nominal, 25 %: the
+  // engine, pulled down with the turbine, gives up its inertia torque through the pump).
+  // With the frozen value the PI carried up to 128 kPa of the command and the ratio lagged
+  // its reference by ~0.23 rms (~28 ms) through the change, and by how much depended on
+  // where in the phase the breakaway fell: a learned shift, breaking away earlier, ran a
+  // longer change than the baseline's, and on K_is +10 % dissipated 25 J more (campaign).
+  // With the plan's turbine torque the ratio is off its reference by 0.05 rms, learned and
+  // baseline alike (test TheConvertersTurbineTorqueRunsTheSpeedChangeOnItsPlan). Full
+  // campaign at 25 % (/tmp/s28/CV3 against /tmp/s27/C25): the peak 9-13 N m lower in both
+  // strategies on every plant (nominal learned 131.0 -> 119.3, baseline 132.1 -> 120.5) but
+  // the baseline's on x_max -10 % (132.6 -> 132.9), the learned energy 21-43 J lower, the
+  // learned shifts 4-8 ms shorter, dips within 0.7 N m; 222 / 225 converged (three runs
+  // at 24 / 25, two of them on t23's noise), all against the truth; the learned energy
+  // now better than the baseline's by 2 SE on eight plants and equal on K_is +10 % (+25 ->
+  // -6 +- 7 J; x_free +10 % +17 -> -12 +- 9), x_free -10 %'s t34 p95 5.3 -> 4.6 ms.
+  // Why the plan and not the measured speeds: the maps are steep near coupling (~3 N m of
+  // T_t per rad/s of engine speed), and the turbine torque of the measured speeds closes a
+  // loop through the converter (more clutch torque slows the turbine, which raises T_t) and
+  // through the shaft's oscillation in the output speed: traced, the ratio swung 2.8-3.8.
+  // Why from the measured ratio: from where the reference stood (ahead of the turbine by
+  // ~0.2-0.3) the plan's torque came on top of the PI's push and the change ran 10-20 rad/s
+  // ahead, the peak 30-50 N m higher. Why at the plates: at 15 % pedal the slip creeps past
+  // speed_change_slip before them (shift_controller.cpp). The push before the change still
+  // asks for a change of speed_change_s: a longer one there made the plates 2-5 ms later
+  // and the baseline's dip 1-2 N m deeper.
+  SpeedChangeFf speed_change_ff = SpeedChangeFf::kConverter;
+  double speed_change_plan_s = 0.29;     // kConverter: the plan's length (0: speed_change_s)
+  double ratio_integral_leak_s = 0.030;  // kConverter: the integral's leak after the re-aim (0: none)
+  double engine_speed_tau_s = 0.010;     // the engine speed's low-pass (10 ms frames, ~3 rad/s noise)
   double kp_torque_papnm = 600, ki_torque_papnms = 15000;
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;
   double ofg_margin = 1.15;        // OFG capacity over the torque it must still carry

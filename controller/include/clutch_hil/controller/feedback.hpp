@@ -59,6 +59,10 @@ struct DrivelineCalibration {
 double converter_torque_ratio(const DrivelineCalibration& c, double speed_ratio);
 double pump_torque_nm(const DrivelineCalibration& c, double engine_radps, double turbine_radps);
 double turbine_torque_nm(const DrivelineCalibration& c, double engine_radps, double turbine_radps);
+// The engine's speed one step of dt on: J_e w_e' = T_e - T_p(w_e, w_t) (explicit Euler: the
+// engine's own time constant against the pump, J_e / (dT_p/dw_e) ~ 60 ms, is far above a tick).
+double engine_speed_step_radps(const DrivelineCalibration& c, double engine_radps, double turbine_radps,
+                               double engine_torque_nm, double dt_s);
 double onc_torque_torque_phase_nm(const DrivelineCalibration& c, double turbine_torque_nm, double turbine_accel,
                                   double output_accel, double output_shaft_torque_nm);
 double onc_torque_inertia_phase_nm(const DrivelineCalibration& c, double output_accel, double output_shaft_torque_nm);

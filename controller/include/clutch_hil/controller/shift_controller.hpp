@@ -140,6 +140,12 @@ struct ControllerState {
   double t_speed_change_s = -1;         // the speed change's start (ClosedLoopParams::speed_change_reaim)
   bool ofg_slipping = false;            // the off-going clutch seen slipping (ClosedLoopParams::ofg_drag_ff)
   double t_ratio_reaim_s = -1, ratio_ref_at_reaim = 0;  // when the reference was re-aimed, and its value then
+  double ratio_ref = 0;                 // the speed-ratio loop's reference this tick (turbine / output)
+  double engine_lp_radps = 0;           // the engine's speed low-passed (ClosedLoopParams::engine_speed_tau_s)
+  double t_plan_s = -1;                 // when the change's plan took over (SpeedChangeFf::kConverter; -1: not yet)
+  double ratio_at_plan = 0;             // the measured speed ratio then
+  double engine_plan_radps = 0;         // the engine's speed predicted along the plan
+  double w_o_at_plan = 0;               // the output speed then, rad/s
   double t_torque_start_s = -1;
   double w_o_at_inertia = 0;
   double lockup_cmd_pa = 0;
