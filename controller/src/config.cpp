@@ -73,6 +73,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "speed_change_plan", Dim::kTime, &p.loops.speed_change_plan_s},  // 0: speed_change
       {"loops", "ratio_integral_leak", Dim::kTime, &p.loops.ratio_integral_leak_s},  // 0: none
       {"loops", "engine_speed_tau", Dim::kTime, &p.loops.engine_speed_tau_s},
+      {"loops", "speed_change_plan_margin", Dim::kTorque, &p.loops.speed_change_plan_margin_nm},
       {"loops", "ofg_margin", Dim::kDimensionless, &p.loops.ofg_margin},  // capacity over the torque still carried
       {"loops", "torque_phase_to_plates", Dim::kTorque, &p.loops.torque_phase_to_plates_nm},
       {"loops", "live_turbine_torque_tau", Dim::kTime, &p.loops.live_turbine_torque_tau_s},

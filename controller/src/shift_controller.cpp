@@ -557,8 +557,18 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         const double change_s = p.loops.speed_change_s > 0 ? p.loops.speed_change_s : p.loops.inertia_phase_s;
         // Not on a shift run on to the plates: its push is the live turbine torque's and the
         // off-going clutch's overpowering (ClosedLoopParams::torque_phase_to_plates_nm).
-        const bool converter_ff = p.loops.speed_change_ff == SpeedChangeFf::kConverter && p.loops.speed_change_reaim &&
-                                  !s.current.torque_phase_to_plates;
+        // And only where the turbine torque is not well below Region 3's ceiling
+        // (ClosedLoopParams::speed_change_plan_margin_nm), decided at the re-aim: there (15 %
+        // pedal) the on-coming clutch takes the torque in Region 3, the off-going one creeps
+        // loose before the plates and the turbine lurches there; a plan started mid-lurch
+        // carried the converter's torque on top of what the integral already held (the
+        // calibrated shifts' peak 157 -> 198 N m on x_max -10 %, full campaign at 15 %,
+        // /tmp/s28/P15c-1), and the longer plan made them 15-25 ms longer.
+        if (s.t_speed_change_s < 0)
+          s.converter_shift = p.loops.speed_change_ff == SpeedChangeFf::kConverter && p.loops.speed_change_reaim &&
+                              !s.current.torque_phase_to_plates &&
+                              tt > region3_ceiling_nm(p, onc_slip_radps) - p.loops.speed_change_plan_margin_nm;
+        const bool converter_ff = s.converter_shift;
         // The change's plan once it is under way (ClosedLoopParams::speed_change_ff).
         const double plan_s = converter_ff && p.loops.speed_change_plan_s > 0 ? p.loops.speed_change_plan_s : change_s;
         const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
@@ -576,7 +586,8 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
             s.ratio_ref_at_reaim = sr_target;
           }
           // kConverter: the plan, from the measured ratio, once the change is under way and
-          // the model is at the plates. Why not at the re-aim itself: at 15 % pedal on K_is
+          // the model is at the plates. Why not at the re-aim itself (measured before the
+          // ceiling's rule above kept such shifts on the frozen torque): at 15 % pedal on K_is
           // +10 % the slip creeps past speed_change_slip before the plates, and the plan's
           // push from there steepened the creep into what the watch took for the plates'
           // breakaway (t34 p90 8.3 ms against 2.4, three seeds of 10 calibrated shifts); with

@@ -254,6 +254,7 @@ int main(int argc, char** argv) {
                        {"speed_change_ff", controller::to_string(loops.speed_change_ff)},
                        {"speed_change_plan_s", loops.speed_change_plan_s},
                        {"ratio_integral_leak_s", loops.ratio_integral_leak_s},
+                       {"speed_change_plan_margin_nm", loops.speed_change_plan_margin_nm},
                        {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},
                        {"first_boost_cap_s", cfg.controller.shaper.first_boost_cap_s},
                        {"stroke_max_s", cfg.controller.shaper.stroke_max_s},

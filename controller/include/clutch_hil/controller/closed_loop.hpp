@@ -145,8 +145,13 @@ struct ClosedLoopParams {
   // the change's start (bumpless: the proportional push that jump drops goes into the
   // integral, which then leaks with ratio_integral_leak_s), and the feed-forward carries the
   // converter's turbine torque along that plan (the header's equations), the engine's speed
-  // predicted from its low-passed measurement (engine_speed_tau_s) then. Not on a shift run
-  // on to the plates (torque_phase_to_plates_nm), which has its own push.
+  // predicted from its low-passed measurement (engine_speed_tau_s) then. Only on shifts whose
+  // frozen turbine torque is near or above Region 3's ceiling (speed_change_plan_margin_nm;
+  // decided at the re-aim: well below it, at
+  // 15 % pedal, the turbine lurches at the plates and a plan started mid-lurch raised the
+  // calibrated shifts' peak 157 -> 198 N m on x_max -10 %; those shifts run as kFrozen, bit
+  // for bit), and not on a shift run on to the plates (torque_phase_to_plates_nm), which has
+  // its own push.
   // Why: over a change the turbine torque rises from ~47 to ~104 N m (nominal, 25 %: the
   // engine, pulled down with the turbine, gives up its inertia torque through the pump).
   // With the frozen value the PI carried up to 128 kPa of the command and the ratio lagged
@@ -176,6 +181,12 @@ struct ClosedLoopParams {
   double speed_change_plan_s = 0.29;     // kConverter: the plan's length (0: speed_change_s)
   double ratio_integral_leak_s = 0.030;  // kConverter: the integral's leak after the re-aim (0: none)
   double engine_speed_tau_s = 0.010;     // the engine speed's low-pass (10 ms frames, ~3 rad/s noise)
+  // kConverter only where the frozen turbine torque is above Region 3's ceiling less this
+  // (the calibrated ceiling at full slip is ~40.5 N m; 25 % pedal shifts carry 42-47, within
+  // its noise of it, 15 % ones ~21). With no margin a share of the 25 % shifts fell to the
+  // frozen torque: the full campaign's peak spread doubled, and K_is +10 %'s learned energy
+  // went back to the baseline's (+3 +- 8 J, /tmp/s28/CV4).
+  double speed_change_plan_margin_nm = 10.0;
   double kp_torque_papnm = 600, ki_torque_papnms = 15000;
   double kp_ratio_pa = 150e3, ki_ratio_pas = 1.5e6;
   double ofg_margin = 1.15;        // OFG capacity over the torque it must still carry

@@ -142,6 +142,7 @@ struct ControllerState {
   double t_ratio_reaim_s = -1, ratio_ref_at_reaim = 0;  // when the reference was re-aimed, and its value then
   double ratio_ref = 0;                 // the speed-ratio loop's reference this tick (turbine / output)
   double engine_lp_radps = 0;           // the engine's speed low-passed (ClosedLoopParams::engine_speed_tau_s)
+  bool converter_shift = false;         // this shift's change runs on the converter's plan (decided at the re-aim)
   double t_plan_s = -1;                 // when the change's plan took over (SpeedChangeFf::kConverter; -1: not yet)
   double ratio_at_plan = 0;             // the measured speed ratio then
   double engine_plan_radps = 0;         // the engine's speed predicted along the plan
