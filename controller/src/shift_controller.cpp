@@ -516,6 +516,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.t_inertia_start_s = in.t_s;
         s.t_speed_change_s = -1;
         s.t_plan_s = -1;
+        s.ratio_ref = d.ratio_1;  // the plan's bumpless start reads the last tick's reference
         s.ofg_slipping = false;
         s.w_o_at_inertia = in.output_radps;
         // The turbine torque now: the converter has answered the drag, so the frozen value
@@ -637,7 +638,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
             tt_ff += p.loops.ofg_drag_ff * ofg_drain_capacity_nm(p.loops, in.t_s - s.t_inertia_start_s,
                                                                  oil_viscosity_ratio(p.model, s.shaper.oil_temp_c));
           if (converter_push) {
-            // The turbine on the plan (the output speed as at the re-aim: the measured one
+            // The turbine on the plan (the output speed as at its start: the measured one
             // carries the shaft's oscillation into the converter's steep map), the engine
             // predicted against it; only the rise over the frozen value is added.
             const double wt_plan = (s.ratio_at_plan + (d.ratio_2 - s.ratio_at_plan) * plan_f) * s.w_o_at_plan;
