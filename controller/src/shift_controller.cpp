@@ -573,7 +573,6 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         // The change's plan once it is under way (ClosedLoopParams::speed_change_ff).
         const double plan_s = converter_ff && p.loops.speed_change_plan_s > 0 ? p.loops.speed_change_plan_s : change_s;
         const double sr = in.turbine_radps / std::max(1.0, in.output_radps);
-        double plan_f = 0;  // how far along the reference's ramp to 2nd (0..1), once re-aimed
         if (p.loops.speed_change_reaim) {
           // From where the reference stands, not from the measured ratio: a reference that
           // jumped back would drop the PI's proportional push just after the breakaway,
@@ -603,20 +602,18 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
             s.engine_plan_radps = s.engine_lp_radps;
             s.w_o_at_plan = in.output_radps;
           }
-          const bool planned = s.t_plan_s >= 0;
           if (s.t_speed_change_s >= 0) {
-            const double from_s = planned ? s.t_plan_s : s.t_ratio_reaim_s;
-            const double from_ratio = planned ? s.ratio_at_plan : s.ratio_ref_at_reaim;
+            const double from_s = s.t_plan_s >= 0 ? s.t_plan_s : s.t_ratio_reaim_s;
+            const double from_ratio = s.t_plan_s >= 0 ? s.ratio_at_plan : s.ratio_ref_at_reaim;
             const double left_s = s.t_speed_change_s + plan_s - from_s;
-            plan_f = left_s > 0 ? std::min(1.0, (in.t_s - from_s) / left_s) : 1.0;
-            sr_target = from_ratio + (d.ratio_2 - from_ratio) * plan_f;
+            const double f = left_s > 0 ? std::min(1.0, (in.t_s - from_s) / left_s) : 1.0;
+            sr_target = from_ratio + (d.ratio_2 - from_ratio) * f;
           }
         }
         // The deceleration asked for: before the change, that of one speed_change_s long
         // (the push at the plates); once under way, the plan's.
         const double decel = (d.ratio_1 - d.ratio_2) * in.output_radps / (s.t_speed_change_s >= 0 ? plan_s : change_s);  // rad/s^2
         double tt_ff = tt;
-        const bool converter_push = s.t_plan_s >= 0;
         s.ofg_slipping = s.ofg_slipping || d.ratio_1 * in.output_radps - in.turbine_radps >= p.loops.speed_change_slip_radps;
         // The drag's push (ClosedLoopParams::ofg_drag_ff) once the off-going clutch drags,
         // not holds: before its breakaway it carries what the on-coming one does not (and at
@@ -637,18 +634,18 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
           if (p.loops.ofg_drag_ff > 0 && s.ofg_slipping && s.est.region == 4 && t34_settled(s, p))
             tt_ff += p.loops.ofg_drag_ff * ofg_drain_capacity_nm(p.loops, in.t_s - s.t_inertia_start_s,
                                                                  oil_viscosity_ratio(p.model, s.shaper.oil_temp_c));
-          if (converter_push) {
-            // The turbine on the plan (the output speed as at its start: the measured one
-            // carries the shaft's oscillation into the converter's steep map), the engine
-            // predicted against it; only the rise over the frozen value is added.
-            const double wt_plan = (s.ratio_at_plan + (d.ratio_2 - s.ratio_at_plan) * plan_f) * s.w_o_at_plan;
+          if (s.t_plan_s >= 0) {
+            // The turbine on the plan, the reference (the output speed as at the plan's start:
+            // the measured one carries the shaft's oscillation into the converter's steep map),
+            // the engine predicted against it; only the rise over the frozen value is added.
+            const double wt_plan = sr_target * s.w_o_at_plan;
             s.engine_plan_radps = engine_speed_step_radps(d, s.engine_plan_radps, wt_plan, in.engine_torque_nm, dt);
             tt_ff += std::max(0.0, turbine_torque_nm(d, s.engine_plan_radps, wt_plan) - tt);
           }
         }
         s.ratio_ref = sr_target;
         const double ff = p.onc_map.pressure_for(tt_ff + d.turbine_inertia_kgm2 * decel, onc_slip_radps);
-        if (converter_push && p.loops.ratio_integral_leak_s > 0)
+        if (s.t_plan_s >= 0 && p.loops.ratio_integral_leak_s > 0)
           s.ratio_pi.integral *= std::exp(-dt / p.loops.ratio_integral_leak_s);
         const double fb = s.ratio_pi.step(sr - sr_target, dt, p.loops.kp_ratio_pa, p.loops.ki_ratio_pas, -400e3, 400e3);
         s.onc_cmd_pa = std::clamp(std::max(ff + fb, region3_drive_floor_pa(s, p, onc_slip_radps)), 0.0, p.line_pa);
