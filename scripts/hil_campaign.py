@@ -388,14 +388,16 @@ def pi_wait_name(value) -> str:
 
 def speed_change_settings(settings: dict) -> str:
     """The inertia phase's speed change (session 17): its own time in the feed-forward,
-    whether the reference was re-aimed at it and (session 28) the converter's feed-forward
-    along its plan. Older runs: the phase's time for both."""
+    whether the reference was re-aimed at it, (session 28) the converter's feed-forward
+    along its plan and (session 29) whether the plan's time counts from the re-aim or from
+    the change's backdated start. Older runs: the phase's time for both."""
     if not settings.get("speed_change_s"):
         return ""
     converter = settings.get("speed_change_ff") == "converter" and settings.get("speed_change_reaim")
     return (f", speed change {1e3 * settings['speed_change_s']:.0f} ms"
             + (" (the reference re-aimed at its start)" if settings.get("speed_change_reaim") else "")
-            + (f", then planned over {1e3 * (settings['speed_change_plan_s'] or settings['speed_change_s']):.0f} ms with "
+            + (f", then planned over {1e3 * (settings['speed_change_plan_s'] or settings['speed_change_s']):.0f} ms "
+               + ("from the re-aim " if settings.get("speed_change_plan_from_reaim") else "") + "with "
                f"the converter's turbine torque in the feed-forward (the ratio integral leaking over "
                f"{1e3 * settings['ratio_integral_leak_s']:.0f} ms)" if converter else ""))
 

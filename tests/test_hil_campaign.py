@@ -47,8 +47,8 @@ def test_campaign_writes_runs_summary_and_report(tmp_path):
             assert 10 < sh["true_torque_dip_nm"] < 150 and 0 < sh["true_torque_peak_nm"] < 300
             assert 200 < sh["true_clutch_energy_j"] < 5000
             # The Region-3 drive's margin on the shifts it drove (null on the others, and on
-            # every baseline shift), within the configured 100 kPa.
-            assert sh["region3_drive_pa"] is None or 0 < sh["region3_drive_pa"] <= 100e3
+            # every baseline shift), within the configured 120 kPa.
+            assert sh["region3_drive_pa"] is None or 0 < sh["region3_drive_pa"] <= 120e3
             assert isinstance(sh["fill_overdue"], bool)
         if json.loads(r.read_text())["strategy"] == "baseline":
             assert all(sh["region3_drive_pa"] is None for sh in json.loads(r.read_text())["shifts"])
@@ -119,9 +119,10 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     report = (tmp_path / "out" / "report.md").read_text()
     assert "the baseline's boost 100 ms, stroke pressure 140 kPa, fill 160 ms" in report
     assert "its integral waiting for the contact: after_approach" in report
-    assert ("Region-3 drive 100 kPa (down 15 / up 1 kPa per driven shift), its trust within 5 degC of oil, kept in "
+    assert ("Region-3 drive 120 kPa (down 15 / up 1 kPa per driven shift), its trust within 5 degC of oil, kept in "
             "cells 5 degC apart, its floor held until the model puts t34 50 ms past the off-going release, speed change "
-            "250 ms (the reference re-aimed at its start), then planned over 290 ms with the converter's turbine torque "
+            "250 ms (the reference re-aimed at its start), then planned over 275 ms from the re-aim with the converter's "
+            "turbine torque "
             "in the feed-forward (the ratio integral leaking over 30 ms), first fill 105 ms then 200 kPa") in report
     assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
@@ -276,6 +277,9 @@ def test_the_settings_line_names_the_torque_pis_wait_old_records_included():
     assert ("(the reference re-aimed at its start), then planned over 250 ms with the converter's turbine torque"
             in h.settings_line(converter, []))  # a plan of 0: the speed change's own time
     assert "converter" not in h.settings_line(dict(converter, speed_change_ff="frozen"), [])
+    assert "from the re-aim" not in h.settings_line(converter, [])  # runs from before session 29
+    assert ("then planned over 275 ms from the re-aim with the converter's"
+            in h.settings_line(dict(converter, speed_change_plan_s=0.275, speed_change_plan_from_reaim=True), []))
     assert "converter" not in reaimed  # runs from before session 28
 
 

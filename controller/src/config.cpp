@@ -145,6 +145,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
                    : s == "detector" && k == "t34_from_breakaway" ? &p.t34_from_breakaway
                    : s == "detector" && k == "breakaway_look_past" ? &p.breakaway.look_past
                    : s == "loops" && k == "speed_change_reaim"     ? &p.loops.speed_change_reaim
+                   : s == "loops" && k == "speed_change_plan_from_reaim" ? &p.loops.speed_change_plan_from_reaim
                    : s == "loops" && k == "region3_drive_wait_checks_undriven" ? &p.loops.region3_drive_wait_checks_undriven
                    : s == "adapter" && k == "identify_f0"         ? &a.identify_f0
                    : s == "adapter" && k == "adapt_stroke"        ? &a.adapt_stroke

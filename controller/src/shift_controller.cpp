@@ -605,7 +605,12 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
           if (s.t_speed_change_s >= 0) {
             const double from_s = s.t_plan_s >= 0 ? s.t_plan_s : s.t_ratio_reaim_s;
             const double from_ratio = s.t_plan_s >= 0 ? s.ratio_at_plan : s.ratio_ref_at_reaim;
-            const double left_s = s.t_speed_change_s + plan_s - from_s;
+            // The plan's time from the re-aim's tick, not from the backdated start: after a
+            // steep breakaway that backdate follows the step at the plates (16-40 ms;
+            // ClosedLoopParams::speed_change_plan_from_reaim).
+            const double anchor_s =
+                converter_ff && p.loops.speed_change_plan_from_reaim ? s.t_ratio_reaim_s : s.t_speed_change_s;
+            const double left_s = anchor_s + plan_s - from_s;
             const double f = left_s > 0 ? std::min(1.0, (in.t_s - from_s) / left_s) : 1.0;
             sr_target = from_ratio + (d.ratio_2 - from_ratio) * f;
           }

@@ -199,22 +199,25 @@ int main(int argc, char** argv) {
     std::fprintf(trace,
                  "shift,t_s,phase,onc_cmd_pa,ofg_cmd_pa,onc_chamber_pa,onc_region,onc_torque_nm,onc_slip_radps,"
                  "ofg_torque_nm,ofg_slip_radps,ofg_chamber_pa,ofg_capacity_nm,turbine_torque_nm,shaft_torque_nm,engine_torque_nm,"
-                 "seen_ofg_slip_radps,model_region,model_x_m,detected_t23_s,detected_t34_s\n");
+                 "seen_ofg_slip_radps,model_region,model_x_m,detected_t23_s,detected_t34_s,ratio_seen,ratio_ref,ratio_integral_pa\n");
     // After the plant's truth, what the controller saw and concluded at that tick: the
     // off-going slip from its speed frames (what the breakaway is found on), the model's
-    // region and piston, and the detected t23 / t34 once set (-1 before; from the shift's start).
+    // region and piston, the detected t23 / t34 once set (-1 before; from the shift's start),
+    // and the speed-ratio loop: the ratio seen, its reference and the PI's integral (Pa).
     const double ratio_1 = cfg.controller.driveline.ratio_1;
-    cfg.on_tick = [trace, ratio_1](const plant::PlantSim& sim, const controller::ControllerState& cs,
+    const double ki_ratio_pas = cfg.controller.loops.ki_ratio_pas;
+    cfg.on_tick = [trace, ratio_1, ki_ratio_pas](const plant::PlantSim& sim, const controller::ControllerState& cs,
                                    const controller::ControllerInputs& in) {
       if (cs.phase < controller::Phase::kBoost || cs.phase > controller::Phase::kLockUp) return;
       const plant::Outputs o = sim.truth();
       const auto from_start = [&](double t_s) { return t_s < 0 ? -1.0 : t_s - cs.current.start_s; };
-      std::fprintf(trace, "%d,%.4f,%d,%.0f,%.0f,%.0f,%d,%.2f,%.2f,%.2f,%.2f,%.0f,%.2f,%.2f,%.2f,%.2f,%.2f,%d,%.6f,%.4f,%.4f\n",
+      std::fprintf(trace, "%d,%.4f,%d,%.0f,%.0f,%.0f,%d,%.2f,%.2f,%.2f,%.2f,%.0f,%.2f,%.2f,%.2f,%.2f,%.2f,%d,%.6f,%.4f,%.4f,%.4f,%.4f,%.0f\n",
                    cs.current.index, in.t_s, static_cast<int>(cs.phase), cs.onc_cmd_pa, cs.ofg_cmd_pa,
                    o.onc.chamber_pa, o.onc.region, o.onc.torque_nm, o.onc.slip_radps, o.ofg.torque_nm,
                    o.ofg.slip_radps, o.ofg.chamber_pa, o.ofg.capacity_nm, o.turbine_torque_nm, o.shaft_torque_nm, o.engine_torque_nm,
                    in.turbine_radps - ratio_1 * in.output_radps, cs.est.region, cs.est.x_m,
-                   from_start(cs.detector.t23_s), from_start(cs.detector.t34_s));
+                   from_start(cs.detector.t23_s), from_start(cs.detector.t34_s),
+                   in.turbine_radps / std::max(1.0, in.output_radps), cs.ratio_ref, ki_ratio_pas * cs.ratio_pi.integral);
     };
   }
   harness::ClosedLoopResult res;
@@ -253,6 +256,7 @@ int main(int argc, char** argv) {
                        {"speed_change_reaim", loops.speed_change_reaim},
                        {"speed_change_ff", controller::to_string(loops.speed_change_ff)},
                        {"speed_change_plan_s", loops.speed_change_plan_s},
+                       {"speed_change_plan_from_reaim", loops.speed_change_plan_from_reaim},
                        {"ratio_integral_leak_s", loops.ratio_integral_leak_s},
                        {"speed_change_plan_margin_nm", loops.speed_change_plan_margin_nm},
                        {"boost_end_x_fraction", cfg.controller.shaper.boost_end_x_fraction},

@@ -125,6 +125,7 @@ TEST(Region3Drive, TheMarginStepsDownOnlyOnEarlyMissesInARow) {
 // each oil's trust and margin are its own.
 TEST(Region3Drive, EachOilKeepsItsOwnTrustAndMargin) {
   ClosedLoopParams p;
+  p.region3_drive_pa = 100e3;
   p.region3_drive_oil_band_c = 5;
   p.region3_drive_confirm = 1;  // a miss steps down at once: the cells are what is tested
   Theta1 th = learn_region3_drive(Theta1{}, shift(false, 0.001, 95), p);
@@ -164,6 +165,7 @@ TEST(Region3Drive, EachOilKeepsItsOwnTrustAndMargin) {
 // a shift teaches it (then it is that shift's oil's).
 TEST(Region3Drive, ACellWithoutItsOilAnswersForAnyOilUntilTaught) {
   ClosedLoopParams p;
+  p.region3_drive_pa = 100e3;
   Theta1 th;
   th.region3_drive_cells = {{std::numeric_limits<double>::quiet_NaN(), true, 70e3}};
   EXPECT_TRUE(region3_drive_trusted(th, 110, p));
@@ -210,6 +212,7 @@ TEST(Region3Drive, AnAbortedOrUndetectedShiftTeachesNothingAboutTheMargin) {
 // all oils (the drive as it was before session 15).
 TEST(Region3Drive, OneWideCellIsTheLastShiftsTrust) {
   ClosedLoopParams p;
+  p.region3_drive_pa = 100e3;
   p.region3_drive_oil_band_c = 5;
   p.region3_drive_confirm = 1;
   p.region3_drive_cell_c = 200;

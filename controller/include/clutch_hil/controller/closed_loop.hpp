@@ -145,7 +145,9 @@ struct ClosedLoopParams {
   // the change's start (bumpless: the proportional push that jump drops goes into the
   // integral, which then leaks with ratio_integral_leak_s), and the feed-forward carries the
   // converter's turbine torque along that plan (the header's equations), the engine's speed
-  // predicted from its low-passed measurement (engine_speed_tau_s) then. Only on shifts whose
+  // predicted from its low-passed measurement (engine_speed_tau_s) then. Session 29: the
+  // plan's time counts from the re-aim (speed_change_plan_from_reaim); the figures below are
+  // session 28's, from the backdated start over 0.29 s. Only on shifts whose
   // frozen turbine torque is near or above Region 3's ceiling (speed_change_plan_margin_nm;
   // decided at the re-aim: well below it, at
   // 15 % pedal, the turbine lurches at the plates and a plan started mid-lurch raised the
@@ -178,7 +180,25 @@ struct ClosedLoopParams {
   // asks for a change of speed_change_s: a longer one there made the plates 2-5 ms later
   // and the baseline's dip 1-2 N m deeper.
   SpeedChangeFf speed_change_ff = SpeedChangeFf::kConverter;
-  double speed_change_plan_s = 0.29;     // kConverter: the plan's length (0: speed_change_s)
+  // kConverter: the plan's length (0: speed_change_s), from the re-aim (0.29 s from the
+  // backdated start below, session 28: either gives a learned change of ~273 ms).
+  double speed_change_plan_s = 0.275;
+  // kConverter: the plan's time counts from the re-aim's tick (the first with the off-going
+  // slip seen past speed_change_slip), not from the change's start backdated at the plan's
+  // rate (false, session 28). Why: the off-going clutch let go at the plates steps its slip
+  // ~9 rad/s within ~8 ms, much faster than the plan's ~310 rad/s^2, so the backdate put the
+  // start 16-40 ms before the breakaway (nominal, seed 1: 23 ms on average), by as much as
+  // the slip seen on the re-aim's tick (7.2 +- 1.4 rad/s) and the step's hardness. The
+  // change's length then followed the step at the plates: region3_drive at 120 kPa against
+  // 100 ran learned changes 3.6-4.8 ms shorter and peaks 2.2-3.1 N m higher (full campaigns
+  // /tmp/s28/M120c against /tmp/s28/CV3), and a change's length scattered from shift to
+  // shift (sd over a run's last 10 shifts and runs 3.2-6.0 ms). From the re-aim: 0.7-2.9
+  // ms and 1.0-1.5 N m (/tmp/s29/A120 against /tmp/s29/A100, both 0.27 s), sd 1.0-3.5 ms
+  // on eight plants (K_is -10 % 5.8). What is left is the re-aim's own tick, the slip seen
+  // past 5 rad/s ~1 ms sooner after a harder step (test
+  // TheSpeedChangesPlanCountedFromTheReaimKeepsItsLength). The default since session 29,
+  // with region3_drive 120 kPa (which it made possible; controller/README.md, Measured).
+  bool speed_change_plan_from_reaim = true;
   double ratio_integral_leak_s = 0.030;  // kConverter: the integral's leak after the re-aim (0: none)
   double engine_speed_tau_s = 0.010;     // the engine speed's low-pass (10 ms frames, ~3 rad/s noise)
   // kConverter only where the frozen turbine torque is above Region 3's ceiling less this
@@ -271,7 +291,13 @@ struct ClosedLoopParams {
   // (campaign convergence there 19-20/25); 70 kPa keeps it (controller/README.md). The model's
   // own miss is the evidence of how hard this plant's piston may be driven by it; the slow
   // rise against the fast fall keeps misses rare once it has settled. 0: off.
-  double region3_drive_pa = 100e3;
+  // 120 kPa since session 29 (100 before): with the speed change's plan counted from the
+  // re-aim (speed_change_plan_from_reaim) the harder drive no longer shortens the change,
+  // and it reads t34 within 4 ms (p95) on all nine plants at 25 % pedal, cuts the dip by
+  // ~2 N m and the energy by ~20 J more, at a learned peak equal to the baseline's
+  // (controller/README.md, Measured, "Session 29"). At 100 kPa x_free -10 %'s t34 p95 was
+  // 4.6 ms; with the plan from the backdated start 120 kPa cost the peak 2.2-3.1 N m.
+  double region3_drive_pa = 120e3;
   double region3_drive_step_down_pa = 15e3;
   double region3_drive_step_up_pa = 1e3;
   double region3_drive_trust_s = 0.005;
