@@ -606,7 +606,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
             const double from_s = s.t_plan_s >= 0 ? s.t_plan_s : s.t_ratio_reaim_s;
             const double from_ratio = s.t_plan_s >= 0 ? s.ratio_at_plan : s.ratio_ref_at_reaim;
             // The plan's time from the re-aim's tick, not from the backdated start: after a
-            // steep breakaway that backdate follows the step at the plates (16-40 ms;
+            // steep breakaway that backdate follows the step at the plates (16-42 ms;
             // ClosedLoopParams::speed_change_plan_from_reaim).
             const double anchor_s =
                 converter_ff && p.loops.speed_change_plan_from_reaim ? s.t_ratio_reaim_s : s.t_speed_change_s;

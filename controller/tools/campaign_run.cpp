@@ -203,21 +203,24 @@ int main(int argc, char** argv) {
     // After the plant's truth, what the controller saw and concluded at that tick: the
     // off-going slip from its speed frames (what the breakaway is found on), the model's
     // region and piston, the detected t23 / t34 once set (-1 before; from the shift's start),
-    // and the speed-ratio loop: the ratio seen, its reference and the PI's integral (Pa).
+    // and the speed-ratio loop: the ratio seen, its reference (-1 before the inertia phase)
+    // and the PI's integral (Pa).
     const double ratio_1 = cfg.controller.driveline.ratio_1;
     const double ki_ratio_pas = cfg.controller.loops.ki_ratio_pas;
     cfg.on_tick = [trace, ratio_1, ki_ratio_pas](const plant::PlantSim& sim, const controller::ControllerState& cs,
-                                   const controller::ControllerInputs& in) {
+                                                 const controller::ControllerInputs& in) {
       if (cs.phase < controller::Phase::kBoost || cs.phase > controller::Phase::kLockUp) return;
       const plant::Outputs o = sim.truth();
       const auto from_start = [&](double t_s) { return t_s < 0 ? -1.0 : t_s - cs.current.start_s; };
+      const bool inertia = cs.phase >= controller::Phase::kInertia;  // the reference is the inertia phase's
       std::fprintf(trace, "%d,%.4f,%d,%.0f,%.0f,%.0f,%d,%.2f,%.2f,%.2f,%.2f,%.0f,%.2f,%.2f,%.2f,%.2f,%.2f,%d,%.6f,%.4f,%.4f,%.4f,%.4f,%.0f\n",
                    cs.current.index, in.t_s, static_cast<int>(cs.phase), cs.onc_cmd_pa, cs.ofg_cmd_pa,
                    o.onc.chamber_pa, o.onc.region, o.onc.torque_nm, o.onc.slip_radps, o.ofg.torque_nm,
                    o.ofg.slip_radps, o.ofg.chamber_pa, o.ofg.capacity_nm, o.turbine_torque_nm, o.shaft_torque_nm, o.engine_torque_nm,
                    in.turbine_radps - ratio_1 * in.output_radps, cs.est.region, cs.est.x_m,
                    from_start(cs.detector.t23_s), from_start(cs.detector.t34_s),
-                   in.turbine_radps / std::max(1.0, in.output_radps), cs.ratio_ref, ki_ratio_pas * cs.ratio_pi.integral);
+                   in.turbine_radps / std::max(1.0, in.output_radps), inertia ? cs.ratio_ref : -1.0,
+                   ki_ratio_pas * cs.ratio_pi.integral);
     };
   }
   harness::ClosedLoopResult res;

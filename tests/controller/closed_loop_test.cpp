@@ -1197,7 +1197,7 @@ TEST(ClosedLoop, TheConvertersTurbineTorqueRunsTheSpeedChangeOnItsPlan) {
 // The speed change's plan counted from the re-aim (ClosedLoopParams::
 // speed_change_plan_from_reaim), not from the change's start backdated at the plan's rate:
 // the off-going clutch let go at the plates steps its slip ~9 rad/s within ~8 ms, so the
-// backdate put the start 16-40 ms before the breakaway, by as much as the slip seen on the
+// backdate put the start 16-42 ms before the breakaway, by as much as the slip seen on the
 // re-aim's tick and the step's hardness. So a harder-driven fill (region3_drive) shortened
 // the change and raised the peak, and the change's length scattered from shift to shift.
 TEST(ClosedLoop, TheSpeedChangesPlanCountedFromTheReaimKeepsItsLength) {

@@ -187,7 +187,7 @@ struct ClosedLoopParams {
   // slip seen past speed_change_slip), not from the change's start backdated at the plan's
   // rate (false, session 28). Why: the off-going clutch let go at the plates steps its slip
   // ~9 rad/s within ~8 ms, much faster than the plan's ~310 rad/s^2, so the backdate put the
-  // start 16-40 ms before the breakaway (nominal, seed 1: 23 ms on average), by as much as
+  // start 16-42 ms before the breakaway (nominal, seed 1: 23 ms on average), by as much as
   // the slip seen on the re-aim's tick (7.2 +- 1.4 rad/s) and the step's hardness. The
   // change's length then followed the step at the plates: region3_drive at 120 kPa against
   // 100 ran learned changes 3.6-4.8 ms shorter and peaks 2.2-3.1 N m higher (full campaigns
