@@ -119,7 +119,8 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     report = (tmp_path / "out" / "report.md").read_text()
     assert "the baseline's boost 100 ms, stroke pressure 140 kPa, fill 160 ms" in report
     assert "its integral waiting for the contact: after_approach" in report
-    assert ("Region-3 drive 120 kPa (down 15 / up 1 kPa per driven shift), its trust within 5 degC of oil, kept in "
+    assert ("Region-3 drive 120 kPa (down 15 / up 1 kPa per driven shift), 100 kPa where the turbine torque is below "
+            "Region 3's ceiling, its trust within 5 degC of oil, kept in "
             "cells 5 degC apart, its floor held until the model puts t34 50 ms past the off-going release, speed change "
             "250 ms (the reference re-aimed at its start), then planned over 275 ms from the re-aim with the converter's "
             "turbine torque "
@@ -263,6 +264,7 @@ def test_the_settings_line_names_the_torque_pis_wait_old_records_included():
     cells = dict(base, region3_drive_pa=100e3, region3_drive_oil_band_c=5.0, region3_drive_cell_c=5.0)
     assert "its trust within 5 degC of oil, kept in cells 5 degC apart" in h.settings_line(cells, [])
     assert "cells" not in h.settings_line(base, [])  # runs from before session 15
+    assert "below Region 3's ceiling" not in h.settings_line(cells, [])  # runs from before session 29
     timed = dict(cells, region3_drive_after_release_s=0.04)
     assert "its floor held until the model puts t34 40 ms past the off-going release" in h.settings_line(timed, [])
     assert "off-going release" not in h.settings_line(dict(cells, region3_drive_after_release_s=0.0), [])

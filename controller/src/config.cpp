@@ -84,6 +84,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "ofg_drain_time", Dim::kTime, &p.loops.ofg_drain_s},
       {"loops", "ofg_drain_visc_exponent", Dim::kDimensionless, &p.loops.ofg_drain_visc_exponent},
       {"loops", "region3_drive", Dim::kPressure, &p.loops.region3_drive_pa},
+      {"loops", "region3_drive_below_ceiling", Dim::kPressure, &p.loops.region3_drive_below_ceiling_pa},
       {"loops", "region3_drive_step_down", Dim::kPressure, &p.loops.region3_drive_step_down_pa},
       {"loops", "region3_drive_oil_band", Dim::kTemperature, &p.loops.region3_drive_oil_band_c},
       {"loops", "region3_drive_cell", Dim::kTemperature, &p.loops.region3_drive_cell_c},

@@ -59,7 +59,11 @@ int cell_index(const std::vector<Region3DriveCell>& cells, double oil_c, double 
 // region3_drive_pa); 0 where it does not apply. Marks the shift as driven where it does.
 double region3_drive_floor_pa(ControllerState& s, const ControllerParams& p, double slip_radps) {
   const Region3DriveCell* cell = region3_drive_cell(s.theta1, s.shaper.oil_temp_c, p.loops);
-  const double margin_pa = bounded_margin_pa(cell, p.loops);
+  double margin_pa = bounded_margin_pa(cell, p.loops);
+  // Where the on-coming clutch takes the turbine torque in Region 3 (ClosedLoopParams::
+  // region3_drive_below_ceiling_pa): the same test as the speed change's plan's.
+  if (s.turbine_torque_ref_nm <= region3_ceiling_nm(p, slip_radps) - p.loops.speed_change_plan_margin_nm)
+    margin_pa = std::min(margin_pa, std::max(0.0, p.loops.region3_drive_below_ceiling_pa));
   const bool over_boosted = s.shaper.boost_end_s > s.detector.t23_s + p.loops.region3_drive_over_boost_s;
   const bool on = margin_pa > 0 && p.shaper.adaptive && cell && cell->trusted && s.detector.t23_s >= 0 &&
                   s.detector.t34_s < 0 && s.est.t34_s < 0 && !over_boosted;

@@ -298,6 +298,14 @@ struct ClosedLoopParams {
   // (controller/README.md, Measured, "Session 29"). At 100 kPa x_free -10 %'s t34 p95 was
   // 4.6 ms; with the plan from the backdated start 120 kPa cost the peak 2.2-3.1 N m.
   double region3_drive_pa = 120e3;
+  // The bound on shifts whose turbine torque is below Region 3's ceiling less
+  // speed_change_plan_margin_nm (15 % pedal): there the on-coming clutch takes the torque in
+  // Region 3 and the off-going one creeps loose before the plates, so the step at the plates
+  // reaches the shaft. At 120 kPa there (full campaign at 15 %, /tmp/s29/N15 against
+  // /tmp/s27/P15new at 100) the learned peak was worse than the baseline's on five plants by
+  // 2.3-4.0 N m (four by 1.6-2.4 at 100 kPa), for a dip 1.4-2.4 N m better. It bounds what
+  // is applied, not what the oil's cell learns. 0: no drive there.
+  double region3_drive_below_ceiling_pa = 100e3;
   double region3_drive_step_down_pa = 15e3;
   double region3_drive_step_up_pa = 1e3;
   double region3_drive_trust_s = 0.005;
