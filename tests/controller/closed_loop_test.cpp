@@ -1224,6 +1224,36 @@ TEST(ClosedLoop, TheSpeedChangesPlanCountedFromTheReaimKeepsItsLength) {
   EXPECT_LT(reaim_120.change_sd_ms, 0.6 * back_120.change_sd_ms);
 }
 
+// The Region-3 drive's bound below the ceiling (ClosedLoopParams::
+// region3_drive_below_ceiling_pa): at 15 % pedal the turbine torque (~21 N m) is well
+// below Region 3's ceiling (~40.5), and the drive there is held to 100 kPa, while at 25 %
+// (42-47 N m) it climbs to region3_drive's 120 kPa; with the bound raised to 120 kPa the
+// 15 % shifts are driven past 100 too.
+TEST(ClosedLoop, TheDriveBelowRegion3sCeilingKeepsItsOwnBound) {
+  auto highest_margin_kpa = [](double pedal, double below_ceiling_pa) {
+    harness::ClosedLoopConfig cfg;
+    cfg.plant.sequence.pedal = pedal;
+    cfg.plant.sequence.repetitions = 16;
+    cfg.controller.loops.region3_drive_below_ceiling_pa = below_ceiling_pa;
+    cfg.after_shift = learning_from(cfg);
+    double highest_kpa = 0;
+    int driven = 0;
+    for (const auto& s : harness::run_closed_loop(cfg).shifts) {
+      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+      if (!s.summary.region3_driven) continue;
+      ++driven;
+      highest_kpa = std::max(highest_kpa, s.summary.region3_drive_margin_pa / 1e3);
+    }
+    std::printf("pedal %2.0f %%, bound below the ceiling %3.0f kPa: %d driven shifts, highest margin %.1f kPa\n",
+                pedal * 100, below_ceiling_pa / 1e3, driven, highest_kpa);
+    EXPECT_GE(driven, 5);
+    return highest_kpa;
+  };
+  EXPECT_LE(highest_margin_kpa(0.15, 100e3), 100.0);
+  EXPECT_GT(highest_margin_kpa(0.15, 120e3), 105.0);
+  EXPECT_GT(highest_margin_kpa(0.25, 100e3), 105.0);
+}
+
 // A locked clutch never carries more than its static capacity (plant,
 // release_overloaded_locks). Found at 15 % pedal: with t34 read from a steep breakaway
 // (detector.breakaway_steep) the Region-3 drive turned on, the on-coming piston reached the
