@@ -194,9 +194,9 @@ struct ClosedLoopParams {
   // /tmp/s28/M120c against /tmp/s28/CV3), and a change's length scattered from shift to
   // shift (sd over a run's last 10 shifts and runs 3.2-6.0 ms). From the re-aim: 0.7-2.9
   // ms and 1.0-1.5 N m (/tmp/s29/A120 against /tmp/s29/A100, both 0.27 s), sd 1.0-3.5 ms
-  // on eight plants (K_is -10 % 5.8). What is left is the re-aim's own tick, the slip seen
-  // past 5 rad/s ~1 ms sooner after a harder step (test
-  // TheSpeedChangesPlanCountedFromTheReaimKeepsItsLength). The default since session 29,
+  // on eight plants (K_is -10 % 5.8). What is left follows the re-aim's own tick, which a
+  // harder step brings sooner (test TheSpeedChangesPlanCountedFromTheReaimKeepsItsLength:
+  // 1.9 ms shorter at 120 kPa, backdated 2.8). The default since session 29,
   // with region3_drive 120 kPa (which it made possible; controller/README.md, Measured).
   bool speed_change_plan_from_reaim = true;
   double ratio_integral_leak_s = 0.030;  // kConverter: the integral's leak after the re-aim (0: none)
