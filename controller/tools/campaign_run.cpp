@@ -347,6 +347,7 @@ int main(int argc, char** argv) {
     auto since_start = [&](double t_s) { return num(t_s >= 0 ? t_s - m.start_s : nan); };
     j["true_t34_s"] = since_start(s.truth.t34_s);
     j["true_breakaway_s"] = since_start(s.truth.ofg_release_s);
+    j["true_ofg_first_slip_s"] = since_start(s.truth.ofg_first_slip_s);  // before the breakaway: a flare
     j["true_lockup_s"] = since_start(s.truth.lockup_s);
     j["true_speed_change_s"] =
         num(s.truth.ofg_release_s >= 0 && s.truth.lockup_s >= 0 ? s.truth.lockup_s - s.truth.ofg_release_s : nan);

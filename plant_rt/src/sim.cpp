@@ -185,11 +185,17 @@ void PlantSim::step() {
     }
   } else {
     // A mode switch at t, from an event or the tick's-end check: counted, and the
-    // off-going clutch's first breakaway recorded as the shift's truth.
+    // off-going clutch's breakaway into the speed change recorded as the shift's truth,
+    // from locked or by a reversal of a forward slip. Why not its first slip: a baseline
+    // shift whose off-going clutch lets go before the on-coming one has the torque flares
+    // ~2 rad/s for ~20 ms and re-locks, 60-70 ms before the speed change (nominal, 25 %,
+    // 2 of 30 shifts), and read from there its speed change and tie-up were 60 ms off.
     auto switched = [&](const Modes& before_modes, double t) {
       if (!(modes_ == before_modes)) ++mode_switches_;
-      if (before_modes.ofg == FrictionMode::kLocked && modes_.ofg == FrictionMode::kSlip && shift_.ofg_release_s < 0)
-        shift_.ofg_release_s = t;
+      const bool slipping = modes_.ofg == FrictionMode::kSlip;
+      if (before_modes.ofg == FrictionMode::kLocked && slipping && shift_.ofg_first_slip_s < 0) shift_.ofg_first_slip_s = t;
+      const bool was_changing = before_modes.ofg == FrictionMode::kSlip && before_modes.ofg_dir < 0;
+      if (slipping && modes_.ofg_dir < 0 && !was_changing && shift_.ofg_release_s < 0) shift_.ofg_release_s = t;
     };
     integ_->advance(t1, [&](double t, double* y, const int* roots) {
       State xs;

@@ -56,3 +56,30 @@ TEST(OffNominalProfiles, OverStrokeGivesAnEarlyAbruptTorqueRise) {
   EXPECT_LT(runs()["over_stroke"].capacity_50nm_s, runs()["baseline"].capacity_50nm_s - 0.03);
   EXPECT_GT(runs()["over_stroke"].capacity_rate_nmps, 1.3 * runs()["baseline"].capacity_rate_nmps);
 }
+
+// The off-going clutch's breakaway (ShiftTruth::ofg_release_s) is its slip into the speed
+// change, the turbine falling below its 1st-gear speed, not a flare before it: under-stroked,
+// the on-coming clutch cannot take the torque when the off-going one is released, and the
+// turbine first runs up past its 1st-gear speed.
+TEST(OffNominalProfiles, TheBreakawayIsTheSpeedChangesNotTheFlaresSlip) {
+  const PlantParams p;
+  for (const char* n : {"baseline", "under_stroke"}) {
+    const ShiftRun& s = runs()[n];
+    ASSERT_GE(s.truth.ofg_release_s, 0) << n;
+    ASSERT_GE(s.truth.ofg_first_slip_s, 0) << n;
+    const double release_s = s.truth.ofg_release_s - s.truth.start_s;
+    // Up to the breakaway the turbine is not below its 1st-gear speed; 10 ms after, it is.
+    double before_min_radps = 1e9, after_radps = 0;
+    for (const Sample& x : s.samples) {
+      const double slip = x.turbine_radps - p.driveline.ratio_1 * x.output_radps;
+      if (x.t_s < release_s) before_min_radps = std::min(before_min_radps, slip);
+      if (after_radps == 0 && x.t_s >= release_s + 0.010) after_radps = slip;
+    }
+    std::printf("%-12s first slip %.3f s, breakaway %.3f s, slip before it >= %+.2f rad/s, 10 ms after %+.2f\n", n,
+                s.truth.ofg_first_slip_s - s.truth.start_s, release_s, before_min_radps, after_radps);
+    EXPECT_GT(before_min_radps, -0.5) << n;
+    EXPECT_LT(after_radps, -1.0) << n;
+  }
+  EXPECT_EQ(runs()["baseline"].truth.ofg_first_slip_s, runs()["baseline"].truth.ofg_release_s);
+  EXPECT_LT(runs()["under_stroke"].truth.ofg_first_slip_s, runs()["under_stroke"].truth.ofg_release_s - 0.02);
+}

@@ -22,7 +22,11 @@ struct ShiftTruth {
   double t23_s = -1;        // ONC piston reached x_free (torque capacity gained)
   double t34_s = -1;        // ONC piston reached the plates
   double lockup_s = -1;     // ONC locked (end of the inertia phase)
-  double ofg_release_s = -1;// OFG broke away (start of the inertia phase)
+  // OFG broke away into the speed change (the turbine slower than its 1st-gear speed): the
+  // inertia phase's start. A forward slip before it (a flare: the off-going clutch let go
+  // before the on-coming one carried the torque) re-locks or reverses, and is not it.
+  double ofg_release_s = -1;
+  double ofg_first_slip_s = -1;  // OFG first slipped, either way (before ofg_release_s: a flare)
   bool timed_out = false;
   double oil_temperature_c = 80;  // the oil's through this shift (sequence.oil_temperatures)
 };
