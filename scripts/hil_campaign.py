@@ -11,8 +11,8 @@ Each run is one `campaign_run` process (the plant and the controller in one thre
 lockstep through the real codec): a plant config and an initial theta0 (K1, K2 scaled
 from the calibration, F0 nominal). The default manifest is the thesis's: a 5 x 5 grid
 of K1, K2 (log-spaced over 0.5x..2x, inside the adapter's physical bounds) on 9 plants
-(nominal, +-10 % of x_max, x_free, K, K_is), plus three calibrated-baseline runs per
-plant (noise seeds 1-3) for the shift-quality comparison. A manifest file holds one run per line, as JSON
+(nominal, +-10 % of x_max, x_free, K, K_is), plus six calibrated-baseline runs per
+plant (noise seeds 1-6) for the shift-quality comparison. A manifest file holds one run per line, as JSON
 ({"plant": "...", "k1": 1.0, "k2": 1.0, "f0": 1.0, "baseline": false, "seed": 1}, and
 optionally "pedal": 40, in %; --pedals runs every line once at each pedal, and the report
 then has a row per plant and pedal, as "nominal @ 40 %"), so
@@ -67,7 +67,11 @@ FLOW_DP_PA = 200e3
 # scatters by ~5 N m (sd), so the median of 25 last shifts alone moves by ~1.5 N m between
 # campaigns, as much as the differences it is meant to show.
 LEARNED_SHIFTS = 10
-BASELINE_SEEDS = (1, 2, 3)
+# Six baseline runs (noise seeds) per plant. With three (until session 31) the baseline's
+# mean peak carried a larger standard error than the learned runs' (nominal, 25 %: 0.23
+# against 0.18 N m; x_free -10 % 0.48 against 0.16), so the baseline's few shifts decided
+# how fine a difference the learned-minus-baseline verdicts could see.
+BASELINE_SEEDS = (1, 2, 3, 4, 5, 6)
 # Learned against the baseline per oil: shifts are compared within bins this wide (degC,
 # centred on multiples of it), the adapter's temperature group (adapter.hpp).
 OIL_BIN_C = 5.0
@@ -96,7 +100,7 @@ def with_pedals(runs: list[dict], pedals: list[float] | None) -> list[dict]:
 def default_manifest(plants: list[str], n: int) -> list[dict]:
     runs = []
     for p in plants:
-        # Three baseline runs (noise seeds) per plant: its median dip over 30 shifts alone has
+        # Baseline runs (BASELINE_SEEDS) per plant: its median dip over 30 shifts alone has
         # a standard error of ~1 N m, the size of the differences the report compares.
         for seed in BASELINE_SEEDS:
             runs.append({"plant": p, "k1": 1.0, "k2": 1.0, "f0": 1.0, "baseline": True, "seed": seed})
@@ -276,6 +280,8 @@ def summarise(results: list[dict]) -> dict:
         # rougher than anything the calibrated baseline does. Per run, the shifts whose dip
         # is clearly beyond the baseline's worst (by HARSH_MARGIN of it: learned shifts
         # scatter a little wider than the baseline's narrow band, which is not the point).
+        # The worst of all the baseline's shifts grows with their count: 3 -> 6 seeds
+        # (session 31) took K_is -10 %'s from 47.8 to 55.7 N m, the other plants' by 0-2.
         base_dips = baseline["true_torque_dip_nm"]
         worst_base = max(base_dips) if base_dips else None
         harsh = worst_base * (1 + HARSH_MARGIN) if worst_base is not None else None
