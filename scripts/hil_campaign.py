@@ -61,7 +61,11 @@ LATE_T23_S = 0.030   # a t23 read this far off the truth is a missed contact, no
 # (from the torque observer and its torque estimate) are kept beside them.
 QUALITY = ["shift_time_s", "fill_delay_s", "true_torque_dip_nm", "true_torque_peak_nm", "turbine_flare_radps",
            "true_clutch_energy_j", "torque_dip_nm", "torque_peak_nm", "clutch_energy_j", "over_boost_s",
-           "true_clutch_energy_ofg_held_j", "true_speed_change_s"]
+           "true_clutch_energy_ofg_held_j", "true_speed_change_s", "ofg_slipped_early"]
+# A shift whose off-going clutch first slipped forward (the turbine flaring above its
+# 1st-gear speed) more than this before its breakaway into the speed change: let go before
+# the on-coming clutch had the torque (campaign_run's true_ofg_first_slip_s, plant truth).
+EARLY_SLIP_S = 0.001
 FLOW_DP_PA = 200e3
 # "After learning" is the last this many shifts of every run, pooled: one shift's dip
 # scatters by ~5 N m (sd), so the median of 25 last shifts alone moves by ~1.5 N m between
@@ -209,9 +213,18 @@ def difference(a: list[float], b: list[float]) -> dict | None:
     return {"diff": statistics.fmean(a) - statistics.fmean(b), "se": se}
 
 
+def with_early_slip(r: dict) -> dict:
+    """The run with each shift marked 1 / 0 where its off-going clutch slipped forward before
+    its breakaway (EARLY_SLIP_S), None where the run predates the record."""
+    def mark(s):
+        first, brk = s.get("true_ofg_first_slip_s"), s.get("true_breakaway_s")
+        return dict(s, ofg_slipped_early=None if first is None or brk is None else float(brk - first > EARLY_SLIP_S))
+    return dict(r, shifts=[mark(s) for s in r.get("shifts", [])])
+
+
 def summarise(results: list[dict]) -> dict:
     plants: dict[str, dict] = {}
-    for r in results:
+    for r in map(with_early_slip, results):
         if "error" in r:
             continue
         name = group_name(r)
@@ -265,6 +278,9 @@ def summarise(results: list[dict]) -> dict:
 
         def quality(runs, which):
             out = {q: median(v) for q, v in samples(runs, which).items()}
+            # A share, not a median of 0s and 1s.
+            early = samples(runs, which)["ofg_slipped_early"]
+            out["ofg_slipped_early"] = statistics.fmean(early) if early else None
             # The Region-3 drive: the share of the same shifts it was on in, and its margin's
             # median over those (null on the others; older runs do not record it at all).
             picked = [s for r in runs for s in chosen(r, which, "shift_time_s")]
@@ -536,10 +552,11 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float | None,
               "'dip, observer' is the controller's own reading through the torque observer.", "",
               "'Boost end' is the boost's end minus the plant's contact (positive: still on at the contact). "
               "'Region-3 drive' is the drive's margin (median over the shifts it was on in) and the share of shifts "
-              "it was on in.", "",
+              "it was on in. 'Early slips' is the share of shifts whose off-going clutch slipped forward (a flare) "
+              "before its breakaway into the speed change: let go before the on-coming clutch had the torque.", "",
               "| plant | strategy | shift time s | fill delay s | dip N m | peak N m | flare rad/s | energy J | dip, observer N m "
-              "| boost end ms | Region-3 drive kPa |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| boost end ms | Region-3 drive kPa | early slips |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, p in summary.items():
         for label, key in (("baseline", "baseline"), ("adaptive, first", "adaptive_first"),
                            (f"adaptive, last {LEARNED_SHIFTS}", "adaptive_learned")):
@@ -547,7 +564,8 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float | None,
             lines.append(f"| {name} | {label} | {fmt(q['shift_time_s'], spec='.3f')} | {fmt(q['fill_delay_s'], spec='.3f')} | "
                          f"{fmt(q['true_torque_dip_nm'])} | {fmt(q['true_torque_peak_nm'])} | "
                          f"{fmt(q['turbine_flare_radps'])} | {fmt(q['true_clutch_energy_j'], spec='.0f')} | "
-                         f"{fmt(q['torque_dip_nm'])} | {fmt(q.get('over_boost_s'), 1e3)} | {drive(q)} |")
+                         f"{fmt(q['torque_dip_nm'])} | {fmt(q.get('over_boost_s'), 1e3)} | {drive(q)} | "
+                         f"{fmt(q.get('ofg_slipped_early'), 100, '.1f')}{'' if q.get('ofg_slipped_early') is None else ' %'} |")
     lines += ["", f"## After learning minus the baseline (means of the last {LEARNED_SHIFTS} adaptive shifts of every run "
               "against all the baseline's shifts, +- 2 standard errors)", "",
               "Negative is better for every column but the last; '(better)' / '(worse)' where the difference exceeds "
@@ -555,14 +573,15 @@ def report(summary: dict, failed: list[dict], shifts: int, wall_s: float | None,
               "clutch broke away (the fill and hand-over, at full slip), the rest the speed change's; 'speed change' "
               "is the plant's breakaway to lock-up, not judged (a longer change costs energy and spares the peak).", "",
               "| plant | shift time ms | fill delay ms | dip N m | peak N m | flare rad/s | energy J "
-              "| of it, off-going held J | speed change ms |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| of it, off-going held J | early slips % | speed change ms |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for name, p in summary.items():
         d = p["learned_minus_baseline"]
         cells = []
         for q, scale, spec in (("shift_time_s", 1e3, ".0f"), ("fill_delay_s", 1e3, ".0f"), ("true_torque_dip_nm", 1, ".1f"),
                                ("true_torque_peak_nm", 1, ".1f"), ("turbine_flare_radps", 1, ".2f"),
-                               ("true_clutch_energy_j", 1, ".0f"), ("true_clutch_energy_ofg_held_j", 1, ".0f")):
+                               ("true_clutch_energy_j", 1, ".0f"), ("true_clutch_energy_ofg_held_j", 1, ".0f"),
+                               ("ofg_slipped_early", 100, ".1f")):
             cells.append(verdict_cell(d.get(q), scale, spec))
         change = d.get("true_speed_change_s")
         cells.append("-" if change is None else f"{fmt(change['diff'], 1e3, '.1f')} +- {fmt(2 * change['se'], 1e3, '.1f')}")

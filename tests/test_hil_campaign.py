@@ -57,8 +57,10 @@ def test_campaign_writes_runs_summary_and_report(tmp_path):
     report = (out / "report.md").read_text()
     assert "thesis 56 %" in report and "thesis 57 %" in report
     assert "After learning minus the baseline" in report
-    assert "| energy J | of it, off-going held J | speed change ms |" in report
-    assert "| boost end ms | Region-3 drive kPa |" in report
+    assert "| energy J | of it, off-going held J | early slips % | speed change ms |" in report
+    assert "| boost end ms | Region-3 drive kPa | early slips |" in report
+    # Every shift of a real run carries the record the early slips are counted from.
+    assert s["plants"]["nominal"]["quality"]["baseline"]["ofg_slipped_early"] is not None
     assert "| t23 late | fills overdue |" in report
     assert "| plant | K1 across runs | K1 in a run | K2 across runs | K2 in a run |" in report
     n = s["plants"]["nominal"]
@@ -224,6 +226,37 @@ def test_the_dip_tail_counts_shifts_clearly_rougher_than_the_baseline_worst():
     q = h.summarise(results)["nominal"]["quality"]
     assert abs(q["adaptive_first"]["over_boost_s"] - (0.025 - 0.004) / 2) < 1e-12
     assert "| boost end ms |" in report
+
+
+def test_early_off_going_slips_are_a_share_of_the_shifts_learned_against_the_baseline():
+    """A shift whose off-going clutch slipped forward (a flare) before its breakaway into the
+    speed change counts as an early slip; the tables give shares, and runs that predate the
+    record give none."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import hil_campaign as h
+
+    def with_slips(strategy, early):
+        r = synthetic_run(strategy, [40.0] * len(early))
+        for s, e in zip(r["shifts"], early):
+            s["true_breakaway_s"] = 0.280
+            s["true_ofg_first_slip_s"] = 0.215 if e else 0.280
+        return r
+
+    base = with_slips("baseline", [True, False, False, False] * 5)   # 5 of 20
+    learned = with_slips("adaptive", [False] * 20)
+    p = h.summarise([base, learned])["nominal"]
+    assert p["quality"]["baseline"]["ofg_slipped_early"] == 0.25
+    assert p["quality"]["adaptive_learned"]["ofg_slipped_early"] == 0.0
+    d = p["learned_minus_baseline"]["ofg_slipped_early"]
+    assert abs(d["diff"] + 0.25) < 1e-12 and d["se"] > 0
+    report = h.report(h.summarise([base, learned]), [], 20, 1.0)
+    assert "| early slips |" in report and "| - | 25.0 % |" in report  # the drive not recorded
+    assert f"| -25.0 +- {200 * d['se']:.1f} (better) |" in report
+    # The input runs are not changed, and old runs (no first-slip record) give no share.
+    assert "ofg_slipped_early" not in base["shifts"][0]
+    old = [synthetic_run("baseline", [40.0] * 4), synthetic_run("adaptive", [40.0] * 4)]
+    q = h.summarise(old)["nominal"]
+    assert q["quality"]["baseline"]["ofg_slipped_early"] is None and q["learned_minus_baseline"]["ofg_slipped_early"] is None
 
 
 def test_settled_k_compares_the_runs_medians_by_quartiles_and_one_runs_wander():
