@@ -169,6 +169,9 @@ def main():
     table = ["| shift | ok | e_t23 ms | e_t34 ms | K1 | K2 | F0 N | L2 mm | P_s kPa | fill | Region-3 drive kPa | torque phase "
              "| shift s | dip N m | peak N m | flare rad/s | energy J |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    # Per column of a row below: shift, ok, e_t23, e_t34, K1, K2, F0, L2, P_s, fill, drive,
+    # torque phase, shift time, dip, peak, flare, energy.
+    ROW_SPECS = ("d", "", ".1f", ".1f", ".3g", ".3g", ".0f", ".3f", ".1f", "", ".0f", "", ".3f", ".1f", ".1f", ".1f", ".0f")
     for s in sums:
         # 'overdue': the stroke stage outwaited its bound and the approach ended the fill.
         row = (s.shift_index, "no" if s.aborted else "yes", s.e_t23_s * 1e3, s.e_t34_s * 1e3, s.k1, s.k2, s.f0_n,
@@ -178,7 +181,8 @@ def main():
         print(f"{row[0]:5d} {row[1]:>3} {row[2]:9.1f} {row[3]:9.1f} {row[4]:9.3g} {row[5]:9.3g} {row[6]:7.0f} {row[7]:6.3f} "
               f"{row[8]:8.1f} {row[9]:>7} {row[10]:9.0f} {row[11]:>9} {row[12]:8.3f} {row[13]:7.1f} {row[14]:8.1f} "
               f"{row[15]:6.1f} {row[16]:6.0f}")
-        table.append("| " + " | ".join(f"{v:.3g}" if isinstance(v, float) else str(v) for v in row) + " |")
+        # The same precision as the printed line's (a %.3g table showed energies as 1.56e+03).
+        table.append("| " + " | ".join(format(v, spec) for v, spec in zip(row, ROW_SPECS)) + " |")
     lines += ["## Shifts", ""] + table + [""]
     # Figures
     w = shift_windows(truth)

@@ -41,6 +41,7 @@ def test_hil_demo_writes_a_run_folder_with_a_report(tmp_path):
     rows = [l for l in report.splitlines() if l.startswith("| ") and l.split(" | ")[1] in ("yes", "no")]
     assert rows and all(l.split(" | ")[11] == "clock" for l in rows)  # 25 % pedal: under Region 3's ceiling's margin
     assert all(1.0 < float(l.split(" | ")[7]) < 2.0 for l in rows)  # L2, mm: 1.4 drawn, within its bounds
+    assert all(l.split(" | ")[16].rstrip(" |").isdigit() for l in rows)  # energy in whole J, not 1.56e+03
     # The bus log is can-utils text that the project's decoder reads without a rejection.
     dec = subprocess.run([str(BUILD / "protocol" / "chil-proto"), "decode", str(out / "candump.log")], capture_output=True,
                          text=True, timeout=120)
