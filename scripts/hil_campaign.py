@@ -440,8 +440,9 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
             + (f" (down {settings['region3_drive_step_down_pa'] / 1e3:g} / up {settings['region3_drive_step_up_pa'] / 1e3:g} "
                "kPa per driven shift)" if "region3_drive_step_down_pa" in settings else "")
             + (f", {settings['region3_drive_below_ceiling_pa'] / 1e3:.0f} kPa where the turbine torque is below Region 3's "
-               "ceiling" if settings.get("region3_drive_below_ceiling_pa", math.inf) < settings.get("region3_drive_pa", 0)
-               else "")
+               "ceiling" + (f" less {settings['region3_drive_below_ceiling_margin_nm']:g} N m"
+                            if "region3_drive_below_ceiling_margin_nm" in settings else "")
+               if settings.get("region3_drive_below_ceiling_pa", math.inf) < settings.get("region3_drive_pa", 0) else "")
             + (f", its trust within {settings['region3_drive_oil_band_c']:g} degC of oil, kept in cells "
                f"{settings['region3_drive_cell_c']:g} degC apart" if "region3_drive_cell_c" in settings else "")
             + (f", its floor held until the model puts t34 {1e3 * settings['region3_drive_after_release_s']:.0f} ms past the "

@@ -122,7 +122,7 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
     assert "the baseline's boost 100 ms, stroke pressure 140 kPa, fill 160 ms" in report
     assert "its integral waiting for the contact: after_approach" in report
     assert ("Region-3 drive 120 kPa (down 15 / up 1 kPa per driven shift), 100 kPa where the turbine torque is below "
-            "Region 3's ceiling, its trust within 5 degC of oil, kept in "
+            "Region 3's ceiling less 10 N m, its trust within 5 degC of oil, kept in "
             "cells 5 degC apart, its floor held until the model puts t34 50 ms past the off-going release, speed change "
             "250 ms (the reference re-aimed at its start), then planned over 275 ms from the re-aim with the converter's "
             "turbine torque "
@@ -155,6 +155,7 @@ def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tm
     cfg = tmp_path / "c.toml"
     cfg.write_text('[loops]\ntorque_phase = "30 ms"\nofg_margin = 1.05\nregion3_drive = "50 kPa"\n'
                    'region3_drive_step_down = "10 kPa"\ntorque_pi_waits_for_contact = "always"\n'
+                   'region3_drive_below_ceiling_margin = "-5 Nm"\n'
                    '[adapter]\nwindow_shifts = 4\njacobian = "rls"\ntemperature_group = "3 degC"\n'
                    '[shaper]\nbaseline_fill = "170 ms"\ncap_follows_temperature = false\n')
     r = run_one("--config", str(cfg), "--torque-phase", "0.045")
@@ -165,6 +166,7 @@ def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tm
     assert c["ofg_margin"] == 1.05 and c["adapter_window_shifts"] == 4 and c["adapter_jacobian"] == "rls"  # the file's
     assert c["baseline_fill_s"] == 0.17 and c["region3_drive_pa"] == 50e3 and c["region3_drive_step_down_pa"] == 10e3
     assert c["torque_pi_waits_for_contact"] == "always"
+    assert c["region3_drive_below_ceiling_margin_nm"] == -5.0  # negative: above the ceiling by up to 5 N m
     assert c["adapter_temperature_group_c"] == 3 and c["cap_follows_temperature"] is False
     # Without a config, the controller's defaults.
     d = json.loads(run_one().stdout)["controller"]
@@ -298,6 +300,10 @@ def test_the_settings_line_names_the_torque_pis_wait_old_records_included():
     assert "its trust within 5 degC of oil, kept in cells 5 degC apart" in h.settings_line(cells, [])
     assert "cells" not in h.settings_line(base, [])  # runs from before session 15
     assert "below Region 3's ceiling" not in h.settings_line(cells, [])  # runs from before session 29
+    bound = dict(cells, region3_drive_below_ceiling_pa=80e3)
+    assert "80 kPa where the turbine torque is below Region 3's ceiling," in h.settings_line(bound, [])  # before session 31
+    assert "80 kPa where the turbine torque is below Region 3's ceiling less 10 N m" in h.settings_line(
+        dict(bound, region3_drive_below_ceiling_margin_nm=10.0), [])
     timed = dict(cells, region3_drive_after_release_s=0.04)
     assert "its floor held until the model puts t34 40 ms past the off-going release" in h.settings_line(timed, [])
     assert "off-going release" not in h.settings_line(dict(cells, region3_drive_after_release_s=0.0), [])

@@ -85,6 +85,8 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "ofg_drain_visc_exponent", Dim::kDimensionless, &p.loops.ofg_drain_visc_exponent},
       {"loops", "region3_drive", Dim::kPressure, &p.loops.region3_drive_pa},
       {"loops", "region3_drive_below_ceiling", Dim::kPressure, &p.loops.region3_drive_below_ceiling_pa},
+      {"loops", "region3_drive_below_ceiling_margin", Dim::kTorque, &p.loops.region3_drive_below_ceiling_margin_nm,
+       true},  // < 0: above the ceiling by up to that
       {"loops", "region3_drive_step_down", Dim::kPressure, &p.loops.region3_drive_step_down_pa},
       {"loops", "region3_drive_oil_band", Dim::kTemperature, &p.loops.region3_drive_oil_band_c},
       {"loops", "region3_drive_cell", Dim::kTemperature, &p.loops.region3_drive_cell_c},

@@ -38,12 +38,12 @@ double region3_ceiling_nm(const ControllerParams& p, double slip_radps) {
 }
 
 // The shift's turbine torque, frozen at its start, is well below Region 3's ceiling (by
-// more than speed_change_plan_margin_nm): the on-coming clutch takes it in Region 3 and the
-// off-going one creeps loose before the plates (15 % pedal). Neither the speed change's plan
-// nor the full Region-3 drive applies there (ClosedLoopParams::speed_change_plan_margin_nm,
-// region3_drive_below_ceiling_pa).
-bool below_region3_ceiling(const ControllerState& s, const ControllerParams& p, double slip_radps) {
-  return std::max(0.0, s.turbine_torque_ref_nm) <= region3_ceiling_nm(p, slip_radps) - p.loops.speed_change_plan_margin_nm;
+// more than margin_nm): the on-coming clutch takes it in Region 3 and the off-going one
+// creeps loose before the plates (15 % pedal). Neither the speed change's plan nor the full
+// Region-3 drive applies there, each by its own margin (ClosedLoopParams::
+// speed_change_plan_margin_nm, region3_drive_below_ceiling_margin_nm).
+bool below_region3_ceiling(const ControllerState& s, const ControllerParams& p, double slip_radps, double margin_nm) {
+  return std::max(0.0, s.turbine_torque_ref_nm) <= region3_ceiling_nm(p, slip_radps) - margin_nm;
 }
 
 bool shifting(Phase ph) { return ph >= Phase::kBoost && ph <= Phase::kLockUp; }
@@ -69,7 +69,7 @@ int cell_index(const std::vector<Region3DriveCell>& cells, double oil_c, double 
 double region3_drive_floor_pa(ControllerState& s, const ControllerParams& p, double slip_radps) {
   const Region3DriveCell* cell = region3_drive_cell(s.theta1, s.shaper.oil_temp_c, p.loops);
   double margin_pa = bounded_margin_pa(cell, p.loops);
-  if (below_region3_ceiling(s, p, slip_radps))
+  if (below_region3_ceiling(s, p, slip_radps, p.loops.region3_drive_below_ceiling_margin_nm))
     margin_pa = std::min(margin_pa, std::max(0.0, p.loops.region3_drive_below_ceiling_pa));
   const bool over_boosted = s.shaper.boost_end_s > s.detector.t23_s + p.loops.region3_drive_over_boost_s;
   const bool on = margin_pa > 0 && p.shaper.adaptive && cell && cell->trusted && s.detector.t23_s >= 0 &&
@@ -578,7 +578,8 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         // /tmp/s28/P15c-1), and the longer plan made them 15-25 ms longer.
         if (s.t_speed_change_s < 0)
           s.converter_shift = p.loops.speed_change_ff == SpeedChangeFf::kConverter && p.loops.speed_change_reaim &&
-                              !s.current.torque_phase_to_plates && !below_region3_ceiling(s, p, onc_slip_radps);
+                              !s.current.torque_phase_to_plates &&
+                              !below_region3_ceiling(s, p, onc_slip_radps, p.loops.speed_change_plan_margin_nm);
         const bool converter_ff = s.converter_shift;
         // The change's plan once it is under way (ClosedLoopParams::speed_change_ff).
         const double plan_s = converter_ff && p.loops.speed_change_plan_s > 0 ? p.loops.speed_change_plan_s : change_s;

@@ -249,6 +249,7 @@ int main(int argc, char** argv) {
                        {"ofg_drag_ff", loops.ofg_drag_ff},
                        {"region3_drive_pa", loops.region3_drive_pa},
                        {"region3_drive_below_ceiling_pa", loops.region3_drive_below_ceiling_pa},
+                       {"region3_drive_below_ceiling_margin_nm", loops.region3_drive_below_ceiling_margin_nm},
                        {"region3_drive_step_down_pa", loops.region3_drive_step_down_pa},
                        {"region3_drive_step_up_pa", loops.region3_drive_step_up_pa},
                        {"region3_drive_confirm", loops.region3_drive_confirm},

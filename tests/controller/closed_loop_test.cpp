@@ -1228,14 +1228,22 @@ TEST(ClosedLoop, TheSpeedChangesPlanCountedFromTheReaimKeepsItsLength) {
 // region3_drive_below_ceiling_pa): at 15 % pedal the turbine torque (~21 N m) is well
 // below Region 3's ceiling (~40.5), and the drive there is held to 100 kPa, while at 25 %
 // (42-47 N m) it climbs to region3_drive's 120 kPa; with the bound raised to 120 kPa the
-// 15 % shifts are driven past 100 too.
+// 15 % shifts are driven past 100 too. The bound's threshold is its own
+// (region3_drive_below_ceiling_margin_nm): with it at -10 N m (the turbine torque up to
+// 10 N m above the ceiling counts as below it) the 25 % shifts are held to 100 kPa as well,
+// while the speed change's plan, on its own margin, still runs them.
 TEST(ClosedLoop, TheDriveBelowRegion3sCeilingKeepsItsOwnBound) {
-  auto highest_margin_kpa = [](double pedal, double below_ceiling_pa) {
+  auto highest_margin_kpa = [](double pedal, double below_ceiling_pa, double below_ceiling_margin_nm = 10.0) {
     harness::ClosedLoopConfig cfg;
     cfg.plant.sequence.pedal = pedal;
     cfg.plant.sequence.repetitions = 16;
     cfg.controller.loops.region3_drive_below_ceiling_pa = below_ceiling_pa;
+    cfg.controller.loops.region3_drive_below_ceiling_margin_nm = below_ceiling_margin_nm;
     cfg.after_shift = learning_from(cfg);
+    std::map<int, bool> planned;  // by shift: the speed change ran on the converter's plan
+    cfg.on_tick = [&](const plant::PlantSim&, const controller::ControllerState& cs, const controller::ControllerInputs&) {
+      if (cs.phase == controller::Phase::kInertia) planned[cs.current.index] = planned[cs.current.index] || cs.t_plan_s >= 0;
+    };
     double highest_kpa = 0;
     int driven = 0;
     for (const auto& s : harness::run_closed_loop(cfg).shifts) {
@@ -1244,14 +1252,19 @@ TEST(ClosedLoop, TheDriveBelowRegion3sCeilingKeepsItsOwnBound) {
       ++driven;
       highest_kpa = std::max(highest_kpa, s.summary.region3_drive_margin_pa / 1e3);
     }
-    std::printf("pedal %2.0f %%, bound below the ceiling %3.0f kPa: %d driven shifts, highest margin %.1f kPa\n",
-                pedal * 100, below_ceiling_pa / 1e3, driven, highest_kpa);
+    const auto n_planned = std::count_if(planned.begin(), planned.end(), [](const auto& kv) { return kv.second; });
+    std::printf("pedal %2.0f %%, bound below the ceiling less %+3.0f N m %3.0f kPa: %d driven shifts, highest margin "
+                "%.1f kPa, %ld of %zu changes on the plan\n",
+                pedal * 100, below_ceiling_margin_nm, below_ceiling_pa / 1e3, driven, highest_kpa,
+                static_cast<long>(n_planned), planned.size());
     EXPECT_GE(driven, 5);
+    EXPECT_EQ(n_planned > 0, pedal > 0.2) << "the plan's own margin decides it";
     return highest_kpa;
   };
   EXPECT_LE(highest_margin_kpa(0.15, 100e3), 100.0);
   EXPECT_GT(highest_margin_kpa(0.15, 120e3), 105.0);
   EXPECT_GT(highest_margin_kpa(0.25, 100e3), 105.0);
+  EXPECT_LE(highest_margin_kpa(0.25, 100e3, -10.0), 100.0);
 }
 
 // A locked clutch never carries more than its static capacity (plant,

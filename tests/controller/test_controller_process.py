@@ -169,6 +169,8 @@ def test_controller_config_takes_units(tmp_path):
     ("[loops]\nspeed_change_plan_from_reaim = \"yes\"\n", "loops.speed_change_plan_from_reaim must be true or false"),
     ("[loops]\nregion3_drive_below_ceiling = \"100 ms\"\n",
      "'ms' is a time (s), but loops.region3_drive_below_ceiling is a pressure"),
+    ("[loops]\nregion3_drive_below_ceiling_margin = \"10 kPa\"\n",
+     "'kPa' is a pressure (Pa), but loops.region3_drive_below_ceiling_margin is a torque"),
     ("[loops]\nratio_integral_leak = \"-30 ms\"\n", "loops.ratio_integral_leak must be a non-negative"),
     ("[loops]\nspeed_change_slip = \"5 ms\"\n", "'ms' is a time (s), but loops.speed_change_slip is an angular speed"),
     ("[loops]\nspeed_change_slip = 0\n", "loops.speed_change_slip must be positive"),
