@@ -308,9 +308,9 @@ struct ClosedLoopParams {
   double region3_drive_below_ceiling_pa = 100e3;
   // Below Region 3's ceiling less this (N m) for that bound, the turbine torque frozen at the
   // shift's start. The same 10 N m as the plan's own test (speed_change_plan_margin_nm) by
-  // default, but its own knob: 20 % pedal shifts (~30-34 N m against a ceiling of 30.5 at
-  // their slip) straddle it, and a calibrator may want the plan and the drive's bound to part
-  // there (until session 31 the plan's margin decided both).
+  // default, but its own knob: 20 % pedal shifts (~30-34 N m against the threshold's 30.5,
+  // the ceiling's ~40.5 less 10) straddle it, and a calibrator may want the plan and the
+  // drive's bound to part there (until session 31 the plan's margin decided both).
   double region3_drive_below_ceiling_margin_nm = 10.0;
   double region3_drive_step_down_pa = 15e3;
   double region3_drive_step_up_pa = 1e3;
