@@ -78,6 +78,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "torque_phase_to_plates", Dim::kTorque, &p.loops.torque_phase_to_plates_nm},
       {"loops", "live_turbine_torque_tau", Dim::kTime, &p.loops.live_turbine_torque_tau_s},
       {"loops", "ofg_overpower", Dim::kDimensionless, &p.loops.ofg_overpower},  // times the venting off-going capacity
+      {"loops", "ofg_overpower_margin", Dim::kTorque, &p.loops.ofg_overpower_margin_nm},  // 0: ofg_overpower
       {"loops", "ofg_floor", Dim::kTorque, &p.loops.ofg_floor_nm},
       {"loops", "ofg_drag_ff", Dim::kDimensionless, &p.loops.ofg_drag_ff},  // times the draining off-going capacity
       {"loops", "ofg_drain", Dim::kTorque, &p.loops.ofg_drain_nm},

@@ -645,7 +645,11 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
           // overcome: its command at the hand-over, venting (ClosedLoopParams::ofg_overpower).
           const double ofg_capacity_nm = s.ofg_at_handover_nm * p.loops.ofg_margin *
                                          std::exp(-(in.t_s - s.t_inertia_start_s) / p.ofg_vent_tau_s);
-          tt_ff = std::max(tt, s.turbine_torque_live_nm) + p.loops.ofg_overpower * ofg_capacity_nm;
+          const double at_handover_nm = s.ofg_at_handover_nm * p.loops.ofg_margin;
+          const double overpower = p.loops.ofg_overpower_margin_nm > 0
+                                       ? 1.0 + p.loops.ofg_overpower_margin_nm / std::max(1.0, at_handover_nm)
+                                       : p.loops.ofg_overpower;
+          tt_ff = std::max(tt, s.turbine_torque_live_nm) + overpower * ofg_capacity_nm;
         } else {
           if (p.loops.ofg_drag_ff > 0 && s.ofg_slipping && s.est.region == 4 && t34_settled(s, p))
             tt_ff += p.loops.ofg_drag_ff * ofg_drain_capacity_nm(p.loops, in.t_s - s.t_inertia_start_s,

@@ -247,6 +247,8 @@ int main(int argc, char** argv) {
                        {"torque_pi_waits_for_contact", controller::to_string(loops.torque_pi_waits_for_contact)},
                        {"ofg_margin", loops.ofg_margin},
                        {"ofg_drag_ff", loops.ofg_drag_ff},
+                       {"ofg_overpower", loops.ofg_overpower},
+                       {"ofg_overpower_margin_nm", loops.ofg_overpower_margin_nm},
                        {"region3_drive_pa", loops.region3_drive_pa},
                        {"region3_drive_below_ceiling_pa", loops.region3_drive_below_ceiling_pa},
                        {"region3_drive_below_ceiling_margin_nm", loops.region3_drive_below_ceiling_margin_nm},

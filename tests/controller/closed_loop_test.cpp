@@ -1356,6 +1356,51 @@ TEST(ClosedLoop, AHighPedalTorquePhaseRunsToThePlatesWithoutAFlare) {
   EXPECT_GT(off.t34_p90_ms, 10.0);  // read at the early breakaway
 }
 
+// The push after a hand-over run on to the plates (ClosedLoopParams::
+// ofg_overpower_margin_nm): the off-going clutch's capacity at the hand-over plus a margin,
+// venting with it, against twice that capacity. The capacity grows with the turbine torque's
+// excess over Region 3's ceiling, so twice it was too weak at 35-40 % pedal (a ~18 ms tie-up,
+// the ratio loop then catching up: the peak) and too strong at 60 % (the change overshot).
+// Calibrated shifts, nominal: the peak lower at every pedal, the dip and energy no worse at
+// 35-40 %; at 60 % the dip and energy give a little back (the peak's 70 N m against 3 N m
+// and ~110 J, 2.7 %).
+TEST(ClosedLoop, TheOffGoingOverpowersMarginLowersThePeakAtEveryHighPedal) {
+  struct Figures {
+    double dip_nm = 0, peak_nm = 0, energy_j = 0;
+  };
+  auto run = [](double pedal, double margin_nm) {
+    harness::ClosedLoopConfig cfg;
+    cfg.seed = 1;
+    cfg.plant.sequence.pedal = pedal;
+    cfg.plant.sequence.repetitions = 10;
+    cfg.controller.shaper.adaptive = false;
+    cfg.controller.loops.ofg_overpower_margin_nm = margin_nm;
+    const auto r = harness::run_closed_loop(cfg);
+    EXPECT_EQ(r.shifts.size(), 10u);
+    Figures f;
+    for (const auto& s : r.shifts) {
+      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+      EXPECT_TRUE(s.summary.torque_phase_to_plates);
+      f.dip_nm += s.truth_quality.torque_dip_nm / 10;
+      f.peak_nm += s.truth_quality.torque_peak_nm / 10;
+      f.energy_j += s.truth_quality.clutch_energy_j / 10;
+    }
+    std::printf("%2.0f %% pedal, push %s: dip %.1f N m, peak %.1f N m, clutch energy %.0f J\n", pedal * 100,
+                margin_nm > 0 ? "capacity + 70 N m" : "2 x capacity     ", f.dip_nm, f.peak_nm, f.energy_j);
+    return f;
+  };
+  for (double pedal : {0.35, 0.40, 0.60}) {
+    const Figures twice = run(pedal, 0.0), margin = run(pedal, 70.0);
+    EXPECT_LT(margin.peak_nm, twice.peak_nm - 10.0) << pedal;
+    if (pedal < 0.5) {
+      EXPECT_LT(margin.dip_nm, twice.dip_nm + 0.5) << pedal;
+      EXPECT_LT(margin.energy_j, twice.energy_j + 5.0) << pedal;
+    } else {
+      EXPECT_LT(margin.dip_nm, twice.dip_nm + 5.0);
+    }
+  }
+}
+
 namespace {
 // |t34 read - the plant's truth| (ms) of the calibrated controller (the read alone, no
 // learning) on each of `shifts` shifts of `cfg`'s plant, every one of them read.

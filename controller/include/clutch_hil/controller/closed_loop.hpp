@@ -239,6 +239,22 @@ struct ClosedLoopParams {
   double torque_phase_to_plates_nm = 15;
   double live_turbine_torque_tau_s = 0.020;
   double ofg_overpower = 2.0;
+  // > 0: that push is the off-going clutch's capacity at the hand-over plus this (N m),
+  // venting with it, instead of ofg_overpower times the capacity (session 31; 0: the
+  // factor). Why: the capacity grows with the turbine torque's excess over the ceiling, so
+  // one factor was too weak at 35-40 % pedal and too strong at 60 %. Nominal, two seeds,
+  // dip / peak / energy of the calibrated shifts, twice the capacity against it plus 70 N m:
+  // 35 % 69.2 / 148.8 / 2439 -> 66.4 / 120.9 / 2415, 40 % 70.3 / 112.6 / 2754 -> 69.9 /
+  // 96.6 / 2730, 50 % 76.9 / 95.1 / 3400 -> 75.9 / 78.2 / 3417, 60 % 94.5 / 172.9 / 4061 ->
+  // 97.6 / 105.0 / 4170 (50 / 90 N m: the 50 % peak 67 / 108, the 60 % one 73 / 136).
+  // Full campaign at 40 % (/tmp/s31/P40m against /tmp/s31/P40): the peak 14-18 N m lower
+  // on every plant in both strategies, the energy 20-30 J lower, the learned dip 1.5-5.1 N m
+  // lower (its lead over the baseline's better by 2 SE on five plants); 219 / 222 converged
+  // against 220 / 224 (by the detected times / the truth). At 60 % (/tmp/s31/P60m against
+  // /tmp/s31/P60): the peak 160-185 -> 91-113 N m on every plant in both strategies, for
+  // ~100 J (2.5 %) more energy and a dip up to 1.5 N m deeper learned, 1.4-4.2 baseline (the
+  // learned lead better by 2 SE on six plants); 217 / 220 against 212 / 223.
+  double ofg_overpower_margin_nm = 70.0;
   // The off-going clutch's drag after the hand-over (beyond the thesis; session 25). Released
   // at the hand-over, the off-going clutch's chamber falls within ~10 ms to where its piston
   // starts back through the plates' compliance, and from there it drains slowly: its
