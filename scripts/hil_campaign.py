@@ -277,9 +277,10 @@ def summarise(results: list[dict]) -> dict:
             return {q: [s[q] for r in runs for s in chosen(r, which, q)] for q in QUALITY}
 
         def quality(runs, which):
-            out = {q: median(v) for q, v in samples(runs, which).items()}
+            picked_q = samples(runs, which)
+            out = {q: median(v) for q, v in picked_q.items()}
             # A share, not a median of 0s and 1s.
-            early = samples(runs, which)["ofg_slipped_early"]
+            early = picked_q["ofg_slipped_early"]
             out["ofg_slipped_early"] = statistics.fmean(early) if early else None
             # The Region-3 drive: the share of the same shifts it was on in, and its margin's
             # median over those (null on the others; older runs do not record it at all).

@@ -169,19 +169,19 @@ def main():
     table = ["| shift | ok | e_t23 ms | e_t34 ms | K1 | K2 | F0 N | L2 mm | P_s kPa | fill | Region-3 drive kPa | torque phase "
              "| shift s | dip N m | peak N m | flare rad/s | energy J |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    # Per column of a row below: shift, ok, e_t23, e_t34, K1, K2, F0, L2, P_s, fill, drive,
-    # torque phase, shift time, dip, peak, flare, energy.
+    # Per column of a row below (shift, ok, e_t23, e_t34, K1, K2, F0, L2, P_s, fill, drive,
+    # torque phase, shift time, dip, peak, flare, energy): its precision, in the printed line
+    # and the table alike, and its width in the printed line.
     ROW_SPECS = ("d", "", ".1f", ".1f", ".3g", ".3g", ".0f", ".3f", ".1f", "", ".0f", "", ".3f", ".1f", ".1f", ".1f", ".0f")
+    ROW_WIDTHS = (5, 3, 9, 9, 9, 9, 7, 6, 8, 7, 9, 9, 8, 7, 8, 6, 6)
     for s in sums:
         # 'overdue': the stroke stage outwaited its bound and the approach ended the fill.
         row = (s.shift_index, "no" if s.aborted else "yes", s.e_t23_s * 1e3, s.e_t34_s * 1e3, s.k1, s.k2, s.f0_n,
                s.stroke_m * 1e3, s.stroke_pressure_pa / 1e3, "overdue" if s.fill_overdue else "", s.region3_drive_pa / 1e3,
                "plates" if s.torque_phase_to_plates else "clock", s.shift_time_s, s.torque_dip_nm, s.torque_peak_nm,
                s.turbine_flare_radps, s.clutch_energy_j)
-        print(f"{row[0]:5d} {row[1]:>3} {row[2]:9.1f} {row[3]:9.1f} {row[4]:9.3g} {row[5]:9.3g} {row[6]:7.0f} {row[7]:6.3f} "
-              f"{row[8]:8.1f} {row[9]:>7} {row[10]:9.0f} {row[11]:>9} {row[12]:8.3f} {row[13]:7.1f} {row[14]:8.1f} "
-              f"{row[15]:6.1f} {row[16]:6.0f}")
-        # The same precision as the printed line's (a %.3g table showed energies as 1.56e+03).
+        print(" ".join(format(v, f">{w}{spec}") for v, spec, w in zip(row, ROW_SPECS, ROW_WIDTHS)))
+        # The table at the printed line's precision (a %.3g table showed energies as 1.56e+03).
         table.append("| " + " | ".join(format(v, spec) for v, spec in zip(row, ROW_SPECS)) + " |")
     lines += ["## Shifts", ""] + table + [""]
     # Figures

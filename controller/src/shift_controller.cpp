@@ -642,10 +642,10 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         // Over 240 shifts, 24 seeds, 9 reads off by more than 4 ms against 16 without it.)
         if (s.current.torque_phase_to_plates) {
           // The turbine torque as it is now, and the off-going clutch's capacity still to be
-          // overcome: its command at the hand-over, venting (ClosedLoopParams::ofg_overpower).
-          const double ofg_capacity_nm = s.ofg_at_handover_nm * p.loops.ofg_margin *
-                                         std::exp(-(in.t_s - s.t_inertia_start_s) / p.ofg_vent_tau_s);
+          // overcome: its command at the hand-over, venting, plus a margin venting alike
+          // (ClosedLoopParams::ofg_overpower_margin_nm) or times a factor (ofg_overpower).
           const double at_handover_nm = s.ofg_at_handover_nm * p.loops.ofg_margin;
+          const double ofg_capacity_nm = at_handover_nm * std::exp(-(in.t_s - s.t_inertia_start_s) / p.ofg_vent_tau_s);
           const double overpower = p.loops.ofg_overpower_margin_nm > 0
                                        ? 1.0 + p.loops.ofg_overpower_margin_nm / std::max(1.0, at_handover_nm)
                                        : p.loops.ofg_overpower;

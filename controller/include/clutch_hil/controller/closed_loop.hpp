@@ -230,8 +230,9 @@ struct ClosedLoopParams {
   // clutch's capacity as commanded at the hand-over, venting with ofg_vent_tau_s: held to
   // the plates, the clutch still has ~55 N m there at 40 % pedal and vents to its slow
   // stage's ~25 in ~15 ms, and without it the two clutches held each other ~35 ms (the
-  // dip 117 N m, the peak 157). 2 is the calibration (traced, five plants x 3 runs at 30,
-  // 35, 40 and 60 % pedal: 1 left a 22-27 ms tie-up, 3 overshot at 60 %, peak 334 N m).
+  // dip 117 N m, the peak 157). 2 was the calibration (traced, five plants x 3 runs at 30,
+  // 35, 40 and 60 % pedal: 1 left a 22-27 ms tie-up, 3 overshot at 60 %, peak 334 N m);
+  // since session 31 the push is that capacity plus ofg_overpower_margin_nm instead.
   // Below the threshold the off-going clutch's slow vent covers the excess and the phase
   // ends on its clock: at 30 % pedal (~13 N m over) the flare is 8 rad/s and the dip 52 N m
   // with it released on the clock, against 4 and 77 run on to the plates. So the
