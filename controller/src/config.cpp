@@ -80,6 +80,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "ofg_overpower", Dim::kDimensionless, &p.loops.ofg_overpower},  // times the venting off-going capacity
       {"loops", "ofg_overpower_margin", Dim::kTorque, &p.loops.ofg_overpower_margin_nm},  // 0: ofg_overpower
       {"loops", "ofg_floor", Dim::kTorque, &p.loops.ofg_floor_nm},
+      {"loops", "to_plates_model_lead", Dim::kTime, &p.loops.to_plates_model_lead_s},
       {"loops", "ofg_drag_ff", Dim::kDimensionless, &p.loops.ofg_drag_ff},  // times the draining off-going capacity
       {"loops", "ofg_drain", Dim::kTorque, &p.loops.ofg_drain_nm},
       {"loops", "ofg_drain_time", Dim::kTime, &p.loops.ofg_drain_s},
@@ -151,6 +152,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
                    : s == "loops" && k == "speed_change_reaim"     ? &p.loops.speed_change_reaim
                    : s == "loops" && k == "speed_change_plan_from_reaim" ? &p.loops.speed_change_plan_from_reaim
                    : s == "loops" && k == "region3_drive_wait_checks_undriven" ? &p.loops.region3_drive_wait_checks_undriven
+                   : s == "loops" && k == "to_plates_on_model_t34" ? &p.loops.to_plates_on_model_t34
                    : s == "adapter" && k == "identify_f0"         ? &a.identify_f0
                    : s == "adapter" && k == "adapt_stroke"        ? &a.adapt_stroke
                    : s == "shaper" && k == "boost_cap_from_approach" ? &p.shaper.boost_cap_from_approach

@@ -348,7 +348,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
   // off-going clutch still holding 1st gear (to about t34).
   {
     const bool first_gear = s.phase == Phase::kIdle || s.phase == Phase::kBoost || s.phase == Phase::kStroke ||
-                            s.phase == Phase::kTorque;
+                            s.phase == Phase::kTorque || s.t34_crossing_pending;
     const bool measured = in.speeds_fresh && in.engine_fresh && in.observer_fresh;
     const bool model_holds = p.use_driveline_observer && !in.sequence_reset && in.gear_engaged == 1 && measured;
     const DrivelineObserverInputs oi{in.engine_radps,    in.output_radps,       in.turbine_radps,
@@ -393,7 +393,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     s.engine_lp_radps += std::min(1.0, dt / std::max(dt, p.loops.engine_speed_tau_s)) * (in.engine_radps - s.engine_lp_radps);
   }
   const double onc_slip_radps = in.turbine_radps - p.driveline.ratio_2 * in.output_radps;
-  if (s.phase >= Phase::kInertia && s.phase != Phase::kAborted) {
+  if (s.phase >= Phase::kInertia && s.phase != Phase::kAborted && !s.t34_crossing_pending) {
     // The inertia-phase formula needs no turbine torque, and the observer has no bias of
     // its own: it is put on the torque-phase scale (whose tare is the hinge offset).
     // The off-going clutch vents slowly: until it has, its torque adds to T_os, r1 per
@@ -480,6 +480,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         s.zero_torque = s.driveline;
         s.breakaway_decides_t34 = false;
         s.region3_drive_started = false;
+        s.t34_crossing_pending = false;
         s.onset = s.zero_torque.initialised ? onset_glr_start(s.zero_torque, p.driveline, dt, p.onset) : OnsetGlrState{};
       }
       break;
@@ -517,10 +518,23 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       const bool to_plates = s.current.torque_phase_to_plates;
       const double ceiling_nm = region3_ceiling_nm(p, onc_slip_radps);
       const bool past_ceiling = to_plates && s.onc_torque_est_nm >= (1.0 + p.breakaway.ceiling_margin) * ceiling_nm;
-      if (s.detector.t23_s >= 0 && ((frac >= 1.0 && !to_plates) || past_ceiling || s.onc_torque_est_nm >= 0.95 * tt)) {
+      // Or, adaptive and the model's t34 trusted here, a VFS delay before it
+      // (ClosedLoopParams::to_plates_on_model_t34): the crossing is then read after the phase.
+      bool model_at_plates = false;
+      if (to_plates && p.loops.to_plates_on_model_t34 && p.shaper.adaptive &&
+          region3_drive_trusted(s.theta1, s.shaper.oil_temp_c, p.loops)) {
+        const double lead_s = p.loops.to_plates_model_lead_s;
+        const double t34_s = model_t34_forecast_s(s.est, s.onc_cmd_pa, s.shaper.oil_temp_c, p.dt_s, lead_s + p.dt_s, p.model);
+        model_at_plates = s.est.region == 4 || (t34_s >= 0 && t34_s - s.est.t_s <= lead_s);
+      }
+      if (s.detector.t23_s >= 0 && ((frac >= 1.0 && !to_plates) || past_ceiling || model_at_plates || s.onc_torque_est_nm >= 0.95 * tt)) {
         if (to_plates && s.detector.t34_s < 0) {
-          DetectorParams dp = detector_params(s, p);
-          s.detector.t34_s = std::max(s.detector.t23_s, ceiling_crossing_s(s.detector, ceiling_nm, in.t_s, dp) - dp.torque_phase_lag_s);
+          if (past_ceiling || !model_at_plates) {
+            DetectorParams dp = detector_params(s, p);
+            s.detector.t34_s = std::max(s.detector.t23_s, ceiling_crossing_s(s.detector, ceiling_nm, in.t_s, dp) - dp.torque_phase_lag_s);
+          } else {
+            s.t34_crossing_pending = true;
+          }
         }
         s.phase = Phase::kInertia;
         s.phase_start_s = in.t_s;
@@ -548,8 +562,23 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
     }
     case Phase::kInertia: {
       // The first samples after the hand-over: the off-going clutch's venting is least known.
-      if (in.t_s - s.t_inertia_start_s >= p.ofg_release_s)
+      if (s.t34_crossing_pending) {
+        // Ended on the model's t34 (ClosedLoopParams::to_plates_model_lead_s): the crossing is
+        // read as the torque phase would have, on the driveline observer's estimate while
+        // 1st gear still holds; once it lets go, from the samples so far.
+        const double ceiling_nm = region3_ceiling_nm(p, onc_slip_radps);
+        const bool held = s.driveline.initialised;
+        if (held) detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, ceiling_nm, detector_params(s, p));
+        if (s.detector.t34_s >= 0) {
+          s.t34_crossing_pending = false;
+        } else if (!held || s.onc_torque_est_nm >= (1.0 + p.breakaway.ceiling_margin) * ceiling_nm) {
+          DetectorParams dp = detector_params(s, p);
+          s.detector.t34_s = std::max(s.detector.t23_s, ceiling_crossing_s(s.detector, ceiling_nm, in.t_s, dp) - dp.torque_phase_lag_s);
+          s.t34_crossing_pending = false;
+        }
+      } else if (in.t_s - s.t_inertia_start_s >= p.ofg_release_s) {
         detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), detector_params(s, p));
+      }
       const bool watch_breakaway = breakaway_watched(s, p);
       const bool watching = watch_breakaway && (s.breakaway.t34_s < 0 || s.breakaway.provisional);
       if ((s.breakaway_decides_t34 && s.detector.t34_s < 0) || watching) {

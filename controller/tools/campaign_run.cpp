@@ -249,6 +249,8 @@ int main(int argc, char** argv) {
                        {"ofg_drag_ff", loops.ofg_drag_ff},
                        {"ofg_overpower", loops.ofg_overpower},
                        {"ofg_overpower_margin_nm", loops.ofg_overpower_margin_nm},
+                       {"to_plates_on_model_t34", loops.to_plates_on_model_t34},
+                       {"to_plates_model_lead_s", loops.to_plates_model_lead_s},
                        {"region3_drive_pa", loops.region3_drive_pa},
                        {"region3_drive_below_ceiling_pa", loops.region3_drive_below_ceiling_pa},
                        {"region3_drive_below_ceiling_margin_nm", loops.region3_drive_below_ceiling_margin_nm},

@@ -256,6 +256,28 @@ struct ClosedLoopParams {
   // ~100 J (2.5 %) more energy and a dip up to 1.5 N m deeper learned, 1.4-4.2 baseline (the
   // learned lead better by 2 SE on six plants); 217 / 220 against 212 / 223.
   double ofg_overpower_margin_nm = 70.0;
+  // The adaptive controller's hand-over in a torque phase run on to the plates (beyond the
+  // thesis; session 32): where the model's t34 is trusted in this oil (the Region-3 drive's
+  // trust, Theta1::region3_drive_cells), the phase ends to_plates_model_lead_s before the
+  // model's t34 instead of when the observer sees the on-coming torque past the ceiling.
+  // Why: that crossing is seen ~10 ms after the plates (the observer's lag), and until then
+  // the off-going clutch is still commanded to hold what the on-coming one cannot; at the
+  // plates the on-coming torque steps 40 -> ~105 N m against it, the two hold each other
+  // until the push breaks it loose (tie-up ~16 ms at 35 % pedal), and the output shaft falls
+  // all that while: the dip grows ~2.5 N m per ms of it (nominal, 35 %, traced). The lead is
+  // the VFS delay (ClutchModelParams::delay_s), so the release and the push reach the valves
+  // at the plates: 8 ms read t34 15 ms off (p95), 12 ms let the off-going clutch slip before
+  // the plates on a third of the shifts. The crossing, still the shift's t34 evidence, is read
+  // as the torque phase would have, on the driveline observer's estimate while 1st gear holds
+  // (on the inertia phase's formula, which takes the off-going clutch as venting from the
+  // hand-over, it read 4-10 ms early and the model followed it). The baseline has no model
+  // and hands over as before. Learned shifts (20-29), three seeds, nominal / x_max +10 % /
+  // K_is -10 %, against the crossing: 35 % pedal dip 68.7 / 68.5 / 68.9 -> 51.7 / 54.9 /
+  // 53.3 N m (baseline 66.7 / 63.2 / 66.8), energy -70..-86 J, peak -2..-7 N m; at 40, 50
+  // and 60 % (two seeds) the dip 19-30 N m lower, the energy 90-160 J lower, the peak at 50 %
+  // 7-13 N m higher (still below the baseline's).
+  bool to_plates_on_model_t34 = true;
+  double to_plates_model_lead_s = 0.005;
   // The off-going clutch's drag after the hand-over (beyond the thesis; session 25). Released
   // at the hand-over, the off-going clutch's chamber falls within ~10 ms to where its piston
   // starts back through the plates' compliance, and from there it drains slowly: its

@@ -116,6 +116,7 @@ struct ControllerState {
   InertiaPhaseSamples inertia;          // for F0 (f0_identification.hpp)
   bool breakaway_decides_t34 = false;   // this shift: the turbine torque is above the ceiling
   bool region3_drive_started = false;   // this shift: the Region-3 drive's floor applied (latched)
+  bool t34_crossing_pending = false;    // this shift: ended on the model's t34, the crossing still to read
   Pi torque_pi, ratio_pi;
   Theta1 theta1;
   std::vector<double> p_s_samples;
