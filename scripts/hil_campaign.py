@@ -426,6 +426,21 @@ def speed_change_settings(settings: dict) -> str:
                f"{1e3 * settings['ratio_integral_leak_s']:.0f} ms)" if converter else ""))
 
 
+def to_plates_settings(settings: dict) -> str:
+    """A torque phase run on to the plates: the push after it (session 31: the off-going
+    capacity plus a margin, or times a factor) and (session 32) whether the adaptive
+    controller hands over on the model's trusted t34. Older runs recorded neither."""
+    if "ofg_overpower_margin_nm" not in settings:
+        return ""
+    margin = settings["ofg_overpower_margin_nm"]
+    push = (f"the off-going capacity plus {margin:g} N m" if margin > 0
+            else f"{settings['ofg_overpower']:g} times the off-going capacity")
+    on_model = settings.get("to_plates_on_model_t34")
+    return (f", a phase run on to the plates pushed with {push}"
+            + (f" and, adaptive, handed over {1e3 * settings['to_plates_model_lead_s']:g} ms before the model's trusted t34"
+               if on_model else ""))
+
+
 def settings_line(settings: dict | None, tool_args: list[str]) -> str:
     """What the controller ran with (campaign_run's 'controller' record), so a report says
     which calibration its figures belong to."""
@@ -449,6 +464,7 @@ def settings_line(settings: dict | None, tool_args: list[str]) -> str:
             + (f", its floor held until the model puts t34 {1e3 * settings['region3_drive_after_release_s']:.0f} ms past the "
                "off-going release" if settings.get("region3_drive_after_release_s") else "")
             + speed_change_settings(settings)
+            + to_plates_settings(settings)
             + (f", first fill {1e3 * settings['first_boost_cap_s']:.0f} ms then {settings['approach_pa'] / 1e3:.0f} kPa"
                if "first_boost_cap_s" in settings else "")
             + (f" for {1e3 * settings['approach_fill_s']:.0f} ms" if "approach_fill_s" in settings else "")

@@ -126,7 +126,9 @@ def test_arguments_after_a_double_dash_reach_every_run(tmp_path):
             "cells 5 degC apart, its floor held until the model puts t34 50 ms past the off-going release, speed change "
             "250 ms (the reference re-aimed at its start), then planned over 275 ms from the re-aim with the converter's "
             "turbine torque "
-            "in the feed-forward (the ratio integral leaking over 30 ms), first fill 105 ms then 200 kPa") in report
+            "in the feed-forward (the ratio integral leaking over 30 ms), a phase run on to the plates pushed with the "
+            "off-going capacity plus 70 N m and, adaptive, handed over 5 ms before the model's trusted t34, "
+            "first fill 105 ms then 200 kPa") in report
     assert "adapter window 1 shifts" in report and "campaign_run arguments: `--max-step 0.01 --window 1`" in report
     run = json.loads(next((tmp_path / "out" / "runs").glob("*.json")).read_text())
     assert abs(run["shifts"][-1]["k1"] / 1.76e-10 - 0.5) < 0.5 * 0.05
@@ -173,6 +175,7 @@ def test_campaign_run_reads_the_controller_config_and_its_options_override_it(tm
     assert d["config"] is None and d["adapter_window_shifts"] == 8 and d["adapter_jacobian"] == "kalman"
     assert d["baseline_fill_s"] == 0.16 and d["baseline_boost_s"] == 0.1 and d["torque_pi_waits_for_contact"] == "after_approach"
     assert d["boost_cap_from_approach"] is True
+    assert d["to_plates_on_model_t34"] is True and d["to_plates_model_lead_s"] == 0.005
     assert d["adapter_temperature_group_c"] == 5 and d["cap_follows_temperature"] is True
 
 
@@ -313,6 +316,13 @@ def test_the_settings_line_names_the_torque_pis_wait_old_records_included():
     reaimed = h.settings_line(dict(base, speed_change_s=0.25, speed_change_reaim=True), [])
     assert "speed change 250 ms (the reference re-aimed at its start)" in reaimed
     assert "speed change" not in h.settings_line(base, [])  # runs from before session 17
+    plates = dict(base, ofg_overpower=2.0, ofg_overpower_margin_nm=70.0)
+    assert "pushed with the off-going capacity plus 70 N m," in h.settings_line(plates, [])  # session 31
+    assert "pushed with 2 times the off-going capacity," in h.settings_line(dict(plates, ofg_overpower_margin_nm=0.0), [])
+    on_model = dict(plates, to_plates_on_model_t34=True, to_plates_model_lead_s=0.005)
+    assert "plus 70 N m and, adaptive, handed over 5 ms before the model's trusted t34" in h.settings_line(on_model, [])
+    assert "handed over" not in h.settings_line(dict(on_model, to_plates_on_model_t34=False), [])
+    assert "pushed" not in h.settings_line(base, [])  # runs from before session 31
     converter = dict(base, speed_change_s=0.25, speed_change_reaim=True, speed_change_ff="converter",
                      speed_change_plan_s=0.0, ratio_integral_leak_s=0.03)
     assert ("(the reference re-aimed at its start), then planned over 250 ms with the converter's turbine torque"

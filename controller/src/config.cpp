@@ -81,6 +81,7 @@ void load_controller_config(const std::string& path, ControllerParams& p, Adapte
       {"loops", "ofg_overpower_margin", Dim::kTorque, &p.loops.ofg_overpower_margin_nm},  // 0: ofg_overpower
       {"loops", "ofg_floor", Dim::kTorque, &p.loops.ofg_floor_nm},
       {"loops", "to_plates_model_lead", Dim::kTime, &p.loops.to_plates_model_lead_s},
+      {"loops", "to_plates_read_fall", Dim::kTorque, &p.loops.to_plates_read_fall_nm},
       {"loops", "ofg_drag_ff", Dim::kDimensionless, &p.loops.ofg_drag_ff},  // times the draining off-going capacity
       {"loops", "ofg_drain", Dim::kTorque, &p.loops.ofg_drain_nm},
       {"loops", "ofg_drain_time", Dim::kTime, &p.loops.ofg_drain_s},

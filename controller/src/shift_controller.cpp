@@ -219,6 +219,12 @@ DetectorParams detector_params(const ControllerState& s, const ControllerParams&
   return d;
 }
 
+// t34 of a torque phase run on to the plates, read once the on-coming torque estimate is past
+// the ceiling: where the line through the last samples crosses it, less the observer's lag.
+double to_plates_t34_s(const DetectorState& d, const DetectorParams& dp, double ceiling_nm, double now_s) {
+  return std::max(d.t23_s, ceiling_crossing_s(d, ceiling_nm, now_s, dp) - dp.torque_phase_lag_s);
+}
+
 void finish(ControllerState& s, const ControllerInputs& in, bool aborted, const std::string& why, const ControllerParams& p) {
   ShiftSummary& m = s.current;
   if (aborted) {
@@ -530,10 +536,11 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       if (s.detector.t23_s >= 0 && ((frac >= 1.0 && !to_plates) || past_ceiling || model_at_plates || s.onc_torque_est_nm >= 0.95 * tt)) {
         if (to_plates && s.detector.t34_s < 0) {
           if (past_ceiling || !model_at_plates) {
-            DetectorParams dp = detector_params(s, p);
-            s.detector.t34_s = std::max(s.detector.t23_s, ceiling_crossing_s(s.detector, ceiling_nm, in.t_s, dp) - dp.torque_phase_lag_s);
+            s.detector.t34_s = to_plates_t34_s(s.detector, detector_params(s, p), ceiling_nm, in.t_s);
           } else {
             s.t34_crossing_pending = true;
+            s.current.handed_over_on_model = true;
+            s.pending_peak_nm = s.onc_torque_est_nm;
           }
         }
         s.phase = Phase::kInertia;
@@ -568,12 +575,31 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
         // 1st gear still holds; once it lets go, from the samples so far.
         const double ceiling_nm = region3_ceiling_nm(p, onc_slip_radps);
         const bool held = s.driveline.initialised;
-        if (held) detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, ceiling_nm, detector_params(s, p));
+        DetectorParams samples_only = detector_params(s, p);
+        samples_only.t34_from_ceiling = false;  // its own rule below, with the torque phase's lag
+        if (held) detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, ceiling_nm, samples_only);
+        // The estimate falls once the push breaks the off-going clutch loose (the observer's
+        // 1st-gear model no longer holds, a tick or two before the gear says so): then the
+        // crossing is read on the samples up to the estimate's highest. Traced (40 % pedal):
+        // one shift's estimate peaked at 41.8 N m, under the threshold, and fell to -56 before
+        // 1st gear was let go; the line through the fall read t34 20 ms late.
+        if (held) s.pending_peak_nm = std::max(s.pending_peak_nm, s.onc_torque_est_nm);
+        const bool falling = s.onc_torque_est_nm < s.pending_peak_nm - p.loops.to_plates_read_fall_nm;
         if (s.detector.t34_s >= 0) {
           s.t34_crossing_pending = false;
-        } else if (!held || s.onc_torque_est_nm >= (1.0 + p.breakaway.ceiling_margin) * ceiling_nm) {
-          DetectorParams dp = detector_params(s, p);
-          s.detector.t34_s = std::max(s.detector.t23_s, ceiling_crossing_s(s.detector, ceiling_nm, in.t_s, dp) - dp.torque_phase_lag_s);
+        } else if (!held || falling) {
+          DetectorState d = s.detector;
+          size_t peak = d.torque_nm.size();
+          for (size_t i = d.torque_nm.size(); i-- > 0 && d.t_s[i] >= s.t_inertia_start_s;)
+            if (peak == d.torque_nm.size() || d.torque_nm[i] > d.torque_nm[peak]) peak = i;
+          if (peak < d.torque_nm.size()) {
+            d.t_s.resize(peak + 1);
+            d.torque_nm.resize(peak + 1);
+          }
+          s.detector.t34_s = to_plates_t34_s(d, detector_params(s, p), ceiling_nm, d.t_s.empty() ? in.t_s : d.t_s.back());
+          s.t34_crossing_pending = false;
+        } else if (s.onc_torque_est_nm >= (1.0 + p.breakaway.ceiling_margin) * ceiling_nm) {
+          s.detector.t34_s = to_plates_t34_s(s.detector, detector_params(s, p), ceiling_nm, in.t_s);
           s.t34_crossing_pending = false;
         }
       } else if (in.t_s - s.t_inertia_start_s >= p.ofg_release_s) {

@@ -330,6 +330,7 @@ int main(int argc, char** argv) {
     // breakaway decides it (shift_controller.cpp).
     j["tie_up_s"] = num(s.truth.ofg_release_s >= 0 && s.truth.t34_s >= 0 ? s.truth.ofg_release_s - s.truth.t34_s : nan);
     j["torque_phase_to_plates"] = m.torque_phase_to_plates;
+    j["handed_over_on_model"] = m.handed_over_on_model;
     j["stroke_pressure_pa"] = m.stroke_pressure_pa;
     j["boost_time_s"] = m.boost_time_s;
     j["fill_overdue"] = m.fill_overdue;

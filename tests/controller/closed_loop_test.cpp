@@ -60,6 +60,18 @@ std::function<void(const harness::ShiftRecord&, controller::ControllerState&, co
   cfg.controller.model.k2_fill *= k2_scale;
   return harness::learning_hook(ap);
 }
+// `shifts` shifts at `pedal` on the nominal plant (seed 1), learning from the calibration as
+// the campaign does, the controller's parameters first set by `tweak`.
+harness::ClosedLoopResult learning_at_pedal(double pedal, int shifts, const std::function<void(controller::ControllerParams&)>& tweak) {
+  harness::ClosedLoopConfig cfg;
+  cfg.plant.sequence.pedal = pedal;
+  cfg.plant.sequence.repetitions = shifts;
+  tweak(cfg.controller);
+  cfg.after_shift = learning_from(cfg);
+  auto r = harness::run_closed_loop(cfg);
+  EXPECT_EQ(r.shifts.size(), static_cast<size_t>(shifts));
+  return r;
+}
 // `shifts` shifts from a slow initial model (K1, K2 x0.5: it would boost on past the
 // contact), learning as the campaign does (adapt_stroke false: L2 held); none may abort.
 harness::ClosedLoopResult run_from_slow_model(harness::ClosedLoopConfig cfg, int shifts, bool adapt_stroke = true) {
@@ -1322,13 +1334,7 @@ TEST(ClosedLoop, AHighPedalTorquePhaseRunsToThePlatesWithoutAFlare) {
     int to_plates;
   };
   auto run = [](double to_plates_nm) {
-    harness::ClosedLoopConfig cfg;
-    cfg.plant.sequence.pedal = 0.40;
-    cfg.plant.sequence.repetitions = 12;
-    cfg.controller.loops.torque_phase_to_plates_nm = to_plates_nm;
-    cfg.after_shift = learning_from(cfg);
-    const auto r = harness::run_closed_loop(cfg);
-    EXPECT_EQ(r.shifts.size(), 12u);
+    const auto r = learning_at_pedal(0.40, 12, [&](controller::ControllerParams& c) { c.loops.torque_phase_to_plates_nm = to_plates_nm; });
     std::vector<double> flare, dip, peak, t34;
     int to_plates = 0;
     for (const auto& s : r.shifts) {
@@ -1399,6 +1405,54 @@ TEST(ClosedLoop, TheOffGoingOverpowersMarginLowersThePeakAtEveryHighPedal) {
       EXPECT_LT(margin.dip_nm, twice.dip_nm + 5.0);
     }
   }
+}
+
+// The adaptive hand-over in a torque phase run on to the plates (ClosedLoopParams::
+// to_plates_on_model_t34): a VFS delay before the model's t34 where it is trusted, not when
+// the observer sees the on-coming torque past the ceiling ~10 ms after the plates. Until then
+// the two clutches held each other (~16 ms at 35 % pedal) and the shaft fell all that while.
+// Learned shifts (15-29), nominal, 35 % pedal, learning from the calibration: the tie-up and
+// the dip lower, and the t34 read (the crossing, read after the phase) still the truth's,
+// every shift read, so the model does not follow its own hand-over.
+TEST(ClosedLoop, TheAdaptiveHandOverAtThePlatesComesOnTheModelsT34) {
+  struct Figures {
+    double dip_nm = 0, tie_up_ms = 0, t34_err_ms = 0, abs_t34_err_ms = 0;
+    int read = 0, n = 0, on_model = 0;
+  };
+  auto run = [](bool on_model) {
+    const auto r = learning_at_pedal(0.35, 30, [&](controller::ControllerParams& c) { c.loops.to_plates_on_model_t34 = on_model; });
+    Figures f;
+    for (const auto& s : r.shifts) {
+      EXPECT_FALSE(s.summary.aborted) << s.summary.abort_reason;
+      if (s.summary.index < 15) continue;
+      EXPECT_TRUE(s.summary.torque_phase_to_plates);
+      ++f.n;
+      f.on_model += s.summary.handed_over_on_model;
+      f.dip_nm += s.truth_quality.torque_dip_nm;
+      f.tie_up_ms += 1e3 * (s.truth.ofg_release_s - s.truth.t34_s);
+      if (s.summary.t34_s < 0) continue;
+      ++f.read;
+      f.t34_err_ms += 1e3 * s.det_err_t34_s;
+      f.abs_t34_err_ms += 1e3 * std::abs(s.det_err_t34_s);
+    }
+    f.dip_nm /= f.n;
+    f.tie_up_ms /= f.n;
+    f.t34_err_ms /= std::max(1, f.read);
+    f.abs_t34_err_ms /= std::max(1, f.read);
+    std::printf("hand-over %s: %d of %d on the model, dip %.1f N m, tie-up %.1f ms, t34 read %d, its error %+.1f ms "
+                "(|.| %.1f)\n",
+                on_model ? "on the model's t34" : "on the crossing   ", f.on_model, f.n, f.dip_nm, f.tie_up_ms, f.read,
+                f.t34_err_ms, f.abs_t34_err_ms);
+    return f;
+  };
+  const Figures crossing = run(false), model = run(true);
+  EXPECT_EQ(crossing.on_model, 0);
+  EXPECT_GE(model.on_model, model.n * 2 / 3);  // the rest: the trust lost on a read 5 ms off
+  EXPECT_LT(model.tie_up_ms, crossing.tie_up_ms - 4.0);
+  EXPECT_LT(model.dip_nm, crossing.dip_nm - 8.0);
+  EXPECT_EQ(model.read, model.n);
+  EXPECT_LT(std::abs(model.t34_err_ms), 2.0);  // on the inertia phase's formula: 4-10 ms early
+  EXPECT_LT(model.abs_t34_err_ms, crossing.abs_t34_err_ms + 1.0);
 }
 
 namespace {

@@ -271,13 +271,19 @@ struct ClosedLoopParams {
   // as the torque phase would have, on the driveline observer's estimate while 1st gear holds
   // (on the inertia phase's formula, which takes the off-going clutch as venting from the
   // hand-over, it read 4-10 ms early and the model followed it). The baseline has no model
-  // and hands over as before. Learned shifts (20-29), three seeds, nominal / x_max +10 % /
-  // K_is -10 %, against the crossing: 35 % pedal dip 68.7 / 68.5 / 68.9 -> 51.7 / 54.9 /
-  // 53.3 N m (baseline 66.7 / 63.2 / 66.8), energy -70..-86 J, peak -2..-7 N m; at 40, 50
-  // and 60 % (two seeds) the dip 19-30 N m lower, the energy 90-160 J lower, the peak at 50 %
-  // 7-13 N m higher (still below the baseline's).
+  // and hands over as before; shifts not run on to the plates (25-30 % pedal) are untouched.
+  // Full campaigns (session 32), learned minus baseline: the dip better on all nine plants by
+  // 11.5-18.4 N m at 35 % (worse on six by 1.2-4.5 before), 15.1-22.3 at 40 % and 30.8-37.0
+  // at 60 %; the energy 99-190 / 125-224 / 255-347 J lower; tie-up p50 16-19 -> 3-12 ms.
+  // Converged (by the detected times / against the truth) 222 / 212 at 35 % (218 / 203
+  // before), 220 / 225 at 40 %, 216 / 219 at 60 %. The cost: where the crossing reads t34
+  // early (K_is +10 % and x_free +10 %, whose true ceilings are above the calibrated one,
+  // 5.5-6.6 ms early at 35 %) the model follows it and the hand-over comes before the plates:
+  // the off-going clutch slips forward first on 13-16 % of those plants' shifts at 35 %, 4 and
+  // 24 % at 40 % (none at 60 %), still with the dip 12-16 N m better than the baseline's.
   bool to_plates_on_model_t34 = true;
   double to_plates_model_lead_s = 0.005;
+  double to_plates_read_fall_nm = 10.0;  // the crossing read on the rise once the estimate falls this far
   // The off-going clutch's drag after the hand-over (beyond the thesis; session 25). Released
   // at the hand-over, the off-going clutch's chamber falls within ~10 ms to where its piston
   // starts back through the plates' compliance, and from there it drains slowly: its

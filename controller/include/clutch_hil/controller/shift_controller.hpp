@@ -96,6 +96,8 @@ struct ShiftSummary {
   double region3_drive_margin_pa = 0;
   // The torque phase ran on to the plates (ClosedLoopParams::torque_phase_to_plates_nm).
   bool torque_phase_to_plates = false;
+  // ... and was handed over on the model's t34 (ClosedLoopParams::to_plates_on_model_t34).
+  bool handed_over_on_model = false;
   // F0 from this shift's inertia phase (f0_identification.hpp); not ok when it could not be
   // had (aborted, no t34 detected, too short a window).
   F0Fit f0_fit;
@@ -117,6 +119,7 @@ struct ControllerState {
   bool breakaway_decides_t34 = false;   // this shift: the turbine torque is above the ceiling
   bool region3_drive_started = false;   // this shift: the Region-3 drive's floor applied (latched)
   bool t34_crossing_pending = false;    // this shift: ended on the model's t34, the crossing still to read
+  double pending_peak_nm = 0;           // ... the on-coming torque estimate's highest since, N m
   Pi torque_pi, ratio_pi;
   Theta1 theta1;
   std::vector<double> p_s_samples;
