@@ -568,9 +568,8 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
       break;
     }
     case Phase::kInertia: {
-      // The first samples after the hand-over: the off-going clutch's venting is least known.
       if (s.t34_crossing_pending) {
-        // Ended on the model's t34 (ClosedLoopParams::to_plates_model_lead_s): the crossing is
+        // Ended on the model's t34 (ClosedLoopParams::to_plates_on_model_t34): the crossing is
         // read as the torque phase would have, on the driveline observer's estimate while
         // 1st gear still holds; once it lets go, from the samples so far.
         const double ceiling_nm = region3_ceiling_nm(p, onc_slip_radps);
@@ -603,6 +602,7 @@ ControllerOutputs controller_step(ControllerState& s, const ControllerInputs& in
           s.t34_crossing_pending = false;
         }
       } else if (in.t_s - s.t_inertia_start_s >= p.ofg_release_s) {
+        // Not the first samples after the hand-over: the off-going clutch's venting is least known.
         detector_add(s.detector, in.t_s, s.onc_torque_raw_nm, region3_ceiling_nm(p, onc_slip_radps), detector_params(s, p));
       }
       const bool watch_breakaway = breakaway_watched(s, p);
