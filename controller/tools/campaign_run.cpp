@@ -251,6 +251,7 @@ int main(int argc, char** argv) {
                        {"ofg_overpower_margin_nm", loops.ofg_overpower_margin_nm},
                        {"to_plates_on_model_t34", loops.to_plates_on_model_t34},
                        {"to_plates_model_lead_s", loops.to_plates_model_lead_s},
+                       {"to_plates_read_fall_nm", loops.to_plates_read_fall_nm},
                        {"region3_drive_pa", loops.region3_drive_pa},
                        {"region3_drive_below_ceiling_pa", loops.region3_drive_below_ceiling_pa},
                        {"region3_drive_below_ceiling_margin_nm", loops.region3_drive_below_ceiling_margin_nm},

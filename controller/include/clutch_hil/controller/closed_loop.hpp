@@ -274,7 +274,8 @@ struct ClosedLoopParams {
   // and hands over as before; shifts not run on to the plates (25-30 % pedal) are untouched.
   // Full campaigns (session 32), learned minus baseline: the dip better on all nine plants by
   // 11.5-18.4 N m at 35 % (worse on six by 1.2-4.5 before), 15.1-22.3 at 40 % and 30.8-37.0
-  // at 60 %; the energy 99-190 / 125-224 / 255-347 J lower; tie-up p50 16-19 -> 3-12 ms.
+  // at 60 %; the energy 99-190 / 125-224 / 255-347 J lower; the plants' tie-up p50 11-20 ->
+  // 3-14 ms.
   // Converged (by the detected times / against the truth) 222 / 212 at 35 % (218 / 203
   // before), 220 / 225 at 40 %, 216 / 219 at 60 %. The cost: where the crossing reads t34
   // early (K_is +10 % and x_free +10 %, whose true ceilings are above the calibrated one,
